@@ -312,3 +312,58 @@ def test_hydra_configs_instantiate_the_data_module(tmp_path, kind):
     dm = instantiate(cfg.data, split=cfg.split, _convert_="all")
     dm.setup("fit")
     assert dm.split.kind == kind and dm.info()["n_train"] > 0 and dm.input_shape == (1, 6, 5)
+
+
+# -- the in-memory window bank used for training ------------------------------------------------
+
+
+@pytest.mark.parametrize(("k", "stride"), [(1, 1), (3, 1), (4, 2), (3, 7)])
+def test_window_bank_batches_equal_the_window_dataset(labelled_index, k, stride):
+    from gripnet.data.bank import WindowBank
+
+    s = select_samples(labelled_index, time_subsample=3)
+    bank = WindowBank(labelled_index, s, k=k, stride=stride)
+    ref = WindowDataset(labelled_index, s, k=k, stride=stride)
+    which = [0, 5, len(s) - 1, 2, 2]
+    x, y, i = bank[which]
+    assert x.shape == (len(which), k, *labelled_index.layout.shape) and x.dtype == torch.float32
+    for row, j in enumerate(which):
+        xj, yj, ij = ref[j]
+        torch.testing.assert_close(x[row], xj.reshape(k, *xj.shape[-2:]), rtol=0, atol=0)
+        assert (int(y[row]), int(i[row])) == (yj, ij)
+    # a frame shared by several windows is stored once
+    assert bank.frames.shape[0] <= len(s) * k and bank.frames.dtype != torch.float64
+
+
+def test_window_bank_reads_no_future_frame_and_zeroes_masked_cells(time_index):
+    from gripnet.data.bank import WindowBank
+
+    s = select_samples(time_index)
+    x, _, _ = WindowBank(time_index, s, k=3, stride=2)[list(range(len(s)))]
+    mask = torch.from_numpy(time_index.layout.mask.copy())
+    cells = x[:, :, mask]
+    t = torch.from_numpy(s.frame)
+    # every cell of a time frame holds the frame index: the newest frame is t, the oldest t-4
+    assert torch.equal(cells[:, -1].amax(1), cells[:, -1].amin(1))
+    assert torch.equal(cells[:, -1, 0].long(), t)
+    assert (cells[:, 0, 0].long() == torch.clamp(t - 4, min=0)).all()
+    assert (x[:, :, ~mask] == 0).all()
+
+
+def test_window_bank_takes_hidden_labels_and_checks_their_count(labelled_index):
+    from gripnet.data.bank import WindowBank, bank_loader
+
+    s = select_samples(labelled_index, time_subsample=5)
+    hidden = np.where(np.arange(len(s)) % 2 == 0, -1, s.labels(labelled_index))
+    bank = WindowBank(labelled_index, s, k=2, labels=hidden)
+    assert torch.equal(bank.labels, torch.from_numpy(hidden))
+    with pytest.raises(DatasetError, match="labels for"):
+        WindowBank(labelled_index, s, labels=hidden[:-1])
+    orders = []
+    for _ in range(2):
+        gen = torch.Generator().manual_seed(4)
+        dl = bank_loader(bank, 7, shuffle=True, generator=gen)
+        orders.append(torch.cat([i for _, _, i in dl]))
+    assert torch.equal(orders[0], orders[1])  # seeded shuffling
+    assert sorted(orders[0].tolist()) == list(range(len(s)))
+    assert [len(b[1]) for b in bank_loader(bank, 7)][:-1] == [7] * (len(s) // 7 - (len(s) % 7 == 0))

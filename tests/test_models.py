@@ -214,6 +214,10 @@ def test_registry_reports_typos_and_mismatches():
         model_spec({"name": "svm", "kind": "torch"})
     with pytest.raises(ValueError, match="unknown optim keys"):
         model_spec({"name": "gru", "optim": {"learning_rate": 0.1}})
+    with pytest.raises(ValueError, match="encoder must be one of sensel, cnn"):
+        build_model("tcn", {"encoder": "transformer"}, layout=lay, seed=0)
+    with pytest.raises(ValueError, match="input_pool"):
+        build_model("cnn", {"input_pool": 0}, layout=lay, seed=0)
 
 
 def test_model_modules_do_not_import_lightning():
@@ -228,9 +232,19 @@ def test_model_modules_do_not_import_lightning():
 # -- torch nets --------------------------------------------------------------------------------
 
 
-def _net(name, layout, seed=0):
+def _net(name, layout, seed=0, **over):
     spec = _spec(name)
-    return build_model(name, spec.params, layout=layout, seed=seed, k=spec.k).eval()
+    return build_model(name, {**spec.params, **over}, layout=layout, seed=seed, k=spec.k).eval()
+
+
+# Each torch model with its shipped config, plus the other encoder / full input resolution.
+VARIANTS = [
+    *[(n, {}) for n in TORCH_MODELS],
+    ("cnn", {"input_pool": 1}),
+    *[(n, {"encoder": "cnn"}) for n in TEMPORAL_MODELS],
+]
+VARIANT_IDS = [n + "".join(f"-{k}={v}" for k, v in o.items()) for n, o in VARIANTS]
+TEMPORAL_VARIANTS = [(n, o) for n, o in VARIANTS if n in TEMPORAL_MODELS]
 
 
 def _window(net, batch=3, seed=0):
@@ -238,10 +252,10 @@ def _window(net, batch=3, seed=0):
     return torch.rand(batch, net.k, *net.in_shape, generator=g) * torch.from_numpy(net.mask.numpy())
 
 
-@pytest.mark.parametrize("layout", LAYOUTS.values(), ids=LAYOUTS.keys())
-@pytest.mark.parametrize("name", TORCH_MODELS)
-def test_net_output_is_one_logit_per_window_on_any_grid(name, layout):
-    net = _net(name, layout)
+@pytest.mark.parametrize("layout", [*LAYOUTS.values(), SMALL], ids=[*LAYOUTS, "small"])
+@pytest.mark.parametrize(("name", "over"), VARIANTS, ids=VARIANT_IDS)
+def test_net_output_is_one_logit_per_window_on_any_grid(name, over, layout):
+    net = _net(name, layout, **over)
     out = net(_window(net, batch=5))
     assert out.shape == (5,) and torch.isfinite(out).all()
     assert net(_window(net, batch=1)).shape == (1,)
@@ -251,10 +265,10 @@ def test_net_output_is_one_logit_per_window_on_any_grid(name, layout):
         net(torch.zeros(2, net.k, 7, 9))
 
 
-@pytest.mark.parametrize("name", TORCH_MODELS)
-def test_masked_cells_have_no_influence(name):
+@pytest.mark.parametrize(("name", "over"), VARIANTS, ids=VARIANT_IDS)
+def test_masked_cells_have_no_influence(name, over):
     layout = LAYOUTS["tekscan_46x52"]
-    net = _net(name, layout)
+    net = _net(name, layout, **over)
     x = _window(net)
     ref = net(x)
     masked = torch.from_numpy(~layout.mask)  # ~ makes a writable copy
@@ -287,10 +301,12 @@ def test_each_net_overfits_a_tiny_batch(name):
     assert losses[-1] < 0.25 * losses[0], losses
 
 
-@pytest.mark.parametrize("name", TEMPORAL_MODELS)
-def test_temporal_nets_are_causal(name):
+@pytest.mark.parametrize(
+    ("name", "over"), TEMPORAL_VARIANTS, ids=[n + str(o) for n, o in TEMPORAL_VARIANTS]
+)
+def test_temporal_nets_are_causal(name, over):
     layout = LAYOUTS["glove_32x32"]
-    net = _net(name, layout)
+    net = _net(name, layout, **over)
     x = _window(net, seed=1)
     ref = net.forward_steps(x)
     assert ref.shape == (3, net.k)
@@ -331,9 +347,9 @@ def test_nets_are_deterministic_per_seed_and_leave_the_global_rng_alone():
         assert not torch.allclose(a(x), c(x))
 
 
-@pytest.mark.parametrize("name", TORCH_MODELS)
-def test_nets_script_and_export(name):
-    net = _net(name, LAYOUTS["tekscan_46x52"])
+@pytest.mark.parametrize(("name", "over"), VARIANTS, ids=VARIANT_IDS)
+def test_nets_script_and_export(name, over):
+    net = _net(name, LAYOUTS["tekscan_46x52"], **over)
     x = _window(net, batch=4)
     with warnings.catch_warnings():
         warnings.filterwarnings(

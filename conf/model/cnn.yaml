@@ -9,6 +9,7 @@ params:
   hidden: 32
   dropout: 0.2
   pool: [4, 4]              # adaptive pooling grid: the head is the same for any glove
+  input_pool: 2             # average 2x2 cells first (regions are >= 4x4 cells); 1: full resolution
 optim:
   lr: 1.0e-3
   weight_decay: 1.0e-4

@@ -6,11 +6,13 @@ window:
   stride: 5     # (at 7 Hz gloves use stride 1: k=10 is then 1.3 s)
 params:
   hidden: 32
+  encoder: sensel           # per-frame encoder: sensel (linear on the real sensels, fast) or cnn
   embed_dim: 32
-  encoder_channels: [8, 16]
+  encoder_channels: [8, 16]  # cnn encoder only, like pool and input_pool
   num_layers: 1
   dropout: 0.1
   pool: [4, 4]
+  input_pool: 2
 optim:
   lr: 1.0e-3
   weight_decay: 1.0e-4

@@ -8,10 +8,12 @@ params:
   channels: 16
   kernel_size: 3
   dilations: [1, 2, 4]      # receptive field 1 + (3-1)*(1+2+4) = 15 frames >= k
+  encoder: sensel           # per-frame encoder: sensel (linear on the real sensels, fast) or cnn
   embed_dim: 32
-  encoder_channels: [8, 16]
+  encoder_channels: [8, 16]  # cnn encoder only, like pool and input_pool
   dropout: 0.1
   pool: [4, 4]
+  input_pool: 2
 optim:
   lr: 1.0e-3
   weight_decay: 1.0e-4

@@ -121,26 +121,19 @@ class GripClassifier:
         labels: np.ndarray | None = None,
     ) -> dict[str, Any]:
         import torch
-        from torch.utils.data import DataLoader
 
-        from gripnet.data.datasets import WindowDataset
+        from gripnet.data.bank import WindowBank, bank_loader
         from gripnet.models.lightning_module import fit_torch
 
         opt = self.spec.optim
         k, stride = self.window
         gen = torch.Generator().manual_seed(self.seed)
-        train_ds: Any = WindowDataset(index, train, k=k, stride=stride)
-        if labels is not None:
-            train_ds = _Relabelled(train_ds, labels)
-        train_dl = DataLoader(
-            train_ds,
-            batch_size=int(opt["batch_size"]),
-            shuffle=True,
-            generator=gen,
-        )
+        # Windows live in memory for the fit: reading them per item costs more than a step.
+        train_bank = WindowBank(index, train, k=k, stride=stride, labels=labels)
+        train_dl = bank_loader(train_bank, int(opt["batch_size"]), shuffle=True, generator=gen)
         val_dl = None
         if val is not None and len(val):
-            val_dl = DataLoader(WindowDataset(index, val, k=k, stride=stride), batch_size=256)
+            val_dl = bank_loader(WindowBank(index, val, k=k, stride=stride), 512)
         net, info = fit_torch(
             self.model,
             train_dl,
@@ -208,19 +201,3 @@ class GripClassifier:
             out[where] = self.predict_frames(index, rec, samples.frame[where])
         return out
 
-
-class _Relabelled:
-    """A dataset of ``(x, y, i)`` items whose ``y`` comes from ``labels`` (``-1``: hidden)."""
-
-    def __init__(self, base: Any, labels: np.ndarray) -> None:
-        if len(labels) != len(base):
-            raise ValueError(f"{len(labels)} labels for {len(base)} training samples")
-        self.base = base
-        self.labels = np.asarray(labels, dtype=np.int64)
-
-    def __len__(self) -> int:
-        return len(self.base)
-
-    def __getitem__(self, i: int) -> tuple[Any, int, int]:
-        x, _, j = self.base[i]
-        return x, int(self.labels[i]), j

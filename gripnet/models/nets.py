@@ -5,8 +5,9 @@ newest = the decision time t; ``[B, rows, cols]`` is accepted where ``k == 1``) 
 logit per sample, ``[B]``; P(release) = ``sigmoid(logit)``. One input convention for all nets
 keeps the training loop, the evaluation and the controller free of per-model branches.
 
-Each net owns a boolean ``mask`` buffer (the layout's real sensels) and zeroes the other cells
-itself with ``torch.where``, so an exported model applies the mask on its own and whatever an
+Each net owns a boolean ``mask`` buffer (the layout's real sensels) and reads only those
+cells itself (the sensel encoder gathers them; the CNN crops the grid to them and zeroes the
+rest with ``torch.where``), so an exported model applies the mask on its own and whatever an
 export wrote into masked cells (0, NaN, garbage) has no influence. The mask is part of the
 ``state_dict``: a checkpoint carries the layout it was trained on (compare ``net.mask`` with
 the live layout to fail safe). ``net.k`` and ``net.in_shape`` give the expected window.
@@ -57,14 +58,26 @@ def _int_tuple(values: int | Iterable[int], what: str) -> tuple[int, ...]:
     return out
 
 
+def _mask_box(mask: Tensor) -> tuple[int, int, int, int]:
+    """``(r0, r1, c0, c1)``: the smallest block of the grid that holds every real sensel."""
+    rows = torch.nonzero(mask.any(1)).flatten()
+    cols = torch.nonzero(mask.any(0)).flatten()
+    if rows.numel() == 0:
+        raise ValueError("the mask has no real sensel")
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
 class FrameEncoder(nn.Module):
     """Small CNN that turns one frame ``[N, in_channels, rows, cols]`` into ``[N, embed_dim]``.
 
-    Blocks of 3x3 conv -> BatchNorm -> ReLU -> 2x2 max-pool (the pool is left out once the
-    map is down to one cell, decided at construction so tiny gloves work), then adaptive
-    average pooling to ``pool`` cells so the embedding size is the same for every grid, and a
-    linear projection. ``pool`` keeps a coarse spatial map (which finger presses matters)
-    rather than one global average.
+    The frame is first cropped to the block that holds the real sensels of ``mask`` (a
+    glove's grid is mostly empty), its masked cells are zeroed and it is average-pooled by ``input_pool`` (the Tekscan
+    regions are blocks of 4 x 4 cells or more, so 2 x 2 pooling keeps which region presses
+    and costs a quarter of the convolutions). Then blocks of 3x3 conv -> BatchNorm -> ReLU ->
+    2x2 max-pool (the pool is left out once the map is down to one cell, decided at
+    construction so tiny gloves work), adaptive average pooling to ``pool`` cells so the
+    embedding size is the same for every grid, and a linear projection. ``pool`` keeps a
+    coarse spatial map (which finger presses matters) rather than one global average.
     """
 
     def __init__(
@@ -74,9 +87,19 @@ class FrameEncoder(nn.Module):
         embed_dim: int = 32,
         in_channels: int = 1,
         pool: Sequence[int] = (4, 4),
+        input_pool: int = 2,
+        mask: Any = None,
     ) -> None:
         super().__init__()
-        rows, cols = _check_shape(in_shape)
+        shape = _check_shape(in_shape)
+        full = mask.bool() if isinstance(mask, Tensor) else _mask_tensor(mask, shape)
+        r0, r1, c0, c1 = _mask_box(full)
+        self.r0, self.r1, self.c0, self.c1 = r0, r1, c0, c1
+        self.register_buffer("box_mask", full[r0:r1, c0:c1].clone())
+        rows, cols = r1 - r0, c1 - c0
+        self.input_pool = _int_tuple(input_pool, "input_pool")[0]
+        if self.input_pool > 1:
+            rows, cols = -(-rows // self.input_pool), -(-cols // self.input_pool)
         channels = _int_tuple(channels, "channels")
         pool_hw = _int_tuple(pool, "pool")
         if len(pool_hw) == 1:
@@ -95,8 +118,36 @@ class FrameEncoder(nn.Module):
         self.embed_dim = int(embed_dim)
 
     def forward(self, x: Tensor) -> Tensor:
+        x = x[:, :, self.r0 : self.r1, self.c0 : self.c1]
+        x = torch.where(self.box_mask, x, torch.zeros_like(x))
+        if self.input_pool > 1:
+            x = F.avg_pool2d(x, self.input_pool, ceil_mode=True)
         z = self.pool(self.features(x))
         return F.relu(self.proj(torch.flatten(z, 1)))
+
+
+class SenselEncoder(nn.Module):
+    """The real sensels of one frame, gathered and projected: ``[N, cells] -> [N, embed_dim]``.
+
+    Linear -> BatchNorm -> ReLU on the ``n_sensels`` real cells only (the mask's cells in
+    row-major order); about a hundredth of a CNN's cost on the Tekscan glove, which makes the
+    temporal nets cheap enough to train per fold on a laptop. It sees the same information as
+    the CNN (every real sensel), without the prior that neighbouring cells go together.
+    """
+
+    def __init__(self, mask: Tensor, embed_dim: int = 32) -> None:
+        super().__init__()
+        self.register_buffer("cells", torch.nonzero(mask.flatten()).flatten())
+        self.proj = nn.Linear(int(self.cells.numel()), int(embed_dim), bias=False)
+        self.norm = nn.BatchNorm1d(int(embed_dim))
+        self.embed_dim = int(embed_dim)
+
+    def forward(self, x: Tensor) -> Tensor:
+        z = x.reshape(x.shape[0], -1).index_select(1, self.cells)
+        return F.relu(self.norm(self.proj(z)))
+
+
+ENCODERS = ("sensel", "cnn")
 
 
 class FrameCNN(nn.Module):
@@ -115,12 +166,21 @@ class FrameCNN(nn.Module):
         mask: Any = None,
         k: int = 1,
         pool: Sequence[int] = (4, 4),
+        input_pool: int = 2,
     ) -> None:
         super().__init__()
         self.in_shape = _check_shape(in_shape)
         self.k = _int_tuple(k, "k")[0]
         self.register_buffer("mask", _mask_tensor(mask, self.in_shape))
-        self.encoder = FrameEncoder(self.in_shape, channels, hidden, in_channels=self.k, pool=pool)
+        self.encoder = FrameEncoder(
+            self.in_shape,
+            channels,
+            hidden,
+            in_channels=self.k,
+            pool=pool,
+            input_pool=input_pool,
+            mask=self.mask,
+        )
         self.dropout = nn.Dropout(float(dropout))
         self.head = nn.Linear(int(hidden), 1)
 
@@ -131,12 +191,16 @@ class FrameCNN(nn.Module):
             raise ValueError("FrameCNN expects [B, k, rows, cols] (or [B, rows, cols] for k=1)")
         if x.shape[2] != self.in_shape[0] or x.shape[3] != self.in_shape[1]:
             raise ValueError("FrameCNN: the frame shape does not match in_shape")
-        x = torch.where(self.mask, x, torch.zeros_like(x))
         return self.head(self.dropout(self.encoder(x))).squeeze(-1)
 
 
 class _WindowNet(nn.Module):
-    """Shared input handling of the temporal nets: mask, shape check, per-frame encoding."""
+    """Shared input handling of the temporal nets: mask, shape check, per-frame encoding.
+
+    ``encoder`` picks the per-frame encoder: ``"sensel"`` (:class:`SenselEncoder`, the
+    default: cheap enough to train on every fold of a sweep) or ``"cnn"``
+    (:class:`FrameEncoder`; ``encoder_channels``, ``pool`` and ``input_pool`` apply to it).
+    """
 
     def __init__(
         self,
@@ -146,12 +210,27 @@ class _WindowNet(nn.Module):
         encoder_channels: Sequence[int],
         mask: Any,
         pool: Sequence[int],
+        encoder: str = "sensel",
+        input_pool: int = 2,
     ) -> None:
         super().__init__()
         self.in_shape = _check_shape(in_shape)
         self.k = _int_tuple(k, "k")[0]
         self.register_buffer("mask", _mask_tensor(mask, self.in_shape))
-        self.encoder = FrameEncoder(self.in_shape, encoder_channels, embed_dim, 1, pool)
+        if encoder == "sensel":
+            self.encoder: nn.Module = SenselEncoder(self.mask, embed_dim)
+        elif encoder == "cnn":
+            self.encoder = FrameEncoder(
+                self.in_shape,
+                encoder_channels,
+                embed_dim,
+                1,
+                pool,
+                input_pool=input_pool,
+                mask=self.mask,
+            )
+        else:
+            raise ValueError(f"encoder must be one of {', '.join(ENCODERS)}, got {encoder!r}")
 
     def _encode(self, x: Tensor) -> Tensor:
         """``[B, T, rows, cols]`` -> per-frame embeddings ``[B, T, embed_dim]``."""
@@ -159,7 +238,8 @@ class _WindowNet(nn.Module):
             raise ValueError("temporal nets expect windows [B, T, rows, cols]")
         if x.shape[2] != self.in_shape[0] or x.shape[3] != self.in_shape[1]:
             raise ValueError("the frame shape does not match in_shape")
-        x = torch.where(self.mask, x, torch.zeros_like(x))
+        # Each encoder reads the real sensels only (gather, or crop and zero), so whatever
+        # lies in the masked cells never reaches the net.
         z = self.encoder(x.reshape(-1, 1, self.in_shape[0], self.in_shape[1]))
         return z.reshape(x.shape[0], x.shape[1], -1)
 
@@ -186,8 +266,12 @@ class WindowGRU(_WindowNet):
         dropout: float = 0.1,
         mask: Any = None,
         pool: Sequence[int] = (4, 4),
+        encoder: str = "sensel",
+        input_pool: int = 2,
     ) -> None:
-        super().__init__(in_shape, k, embed_dim, encoder_channels, mask, pool)
+        super().__init__(
+            in_shape, k, embed_dim, encoder_channels, mask, pool, encoder, input_pool
+        )
         num_layers = int(num_layers)
         self.gru = nn.GRU(
             int(embed_dim),
@@ -256,8 +340,12 @@ class WindowTCN(_WindowNet):
         dropout: float = 0.1,
         mask: Any = None,
         pool: Sequence[int] = (4, 4),
+        encoder: str = "sensel",
+        input_pool: int = 2,
     ) -> None:
-        super().__init__(in_shape, k, embed_dim, encoder_channels, mask, pool)
+        super().__init__(
+            in_shape, k, embed_dim, encoder_channels, mask, pool, encoder, input_pool
+        )
         dil = _int_tuple(dilations, "dilations")
         kernel_size = _int_tuple(kernel_size, "kernel_size")[0]
         channels = _int_tuple(channels, "channels")[0]
