@@ -200,4 +200,3 @@ class GripClassifier:
         for rec, where in samples.by_recording():
             out[where] = self.predict_frames(index, rec, samples.frame[where])
         return out
-

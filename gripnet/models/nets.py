@@ -269,9 +269,7 @@ class WindowGRU(_WindowNet):
         encoder: str = "sensel",
         input_pool: int = 2,
     ) -> None:
-        super().__init__(
-            in_shape, k, embed_dim, encoder_channels, mask, pool, encoder, input_pool
-        )
+        super().__init__(in_shape, k, embed_dim, encoder_channels, mask, pool, encoder, input_pool)
         num_layers = int(num_layers)
         self.gru = nn.GRU(
             int(embed_dim),
@@ -343,9 +341,7 @@ class WindowTCN(_WindowNet):
         encoder: str = "sensel",
         input_pool: int = 2,
     ) -> None:
-        super().__init__(
-            in_shape, k, embed_dim, encoder_channels, mask, pool, encoder, input_pool
-        )
+        super().__init__(in_shape, k, embed_dim, encoder_channels, mask, pool, encoder, input_pool)
         dil = _int_tuple(dilations, "dilations")
         kernel_size = _int_tuple(kernel_size, "kernel_size")[0]
         channels = _int_tuple(channels, "channels")[0]
