@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import write_json_atomic
+from gripnet.atomic import json_safe, write_json_atomic
 from gripnet.data.datasets import Samples
 from gripnet.evaluation.metrics import classification_metrics
-from gripnet.experiment import FoldPlan, _json_safe, _plain
+from gripnet.experiment import FoldPlan, _plain
 from gripnet.models.classifier import GripClassifier
 from gripnet.models.registry import model_spec
 
@@ -152,6 +152,6 @@ def run_curve(cfg: Any, output_dir: str | Path, task: str) -> dict[str, Any]:
     if task == "guess_ratio":
         result["note"] = NO_LABELS_NOTE
         result["method"] = "self-training" if spec.kind == "sklearn" else "pseudo-labelling"
-    result = _json_safe(result)
+    result = json_safe(result)
     write_json_atomic(out / f"{task}.json", result)
     return result

@@ -25,3 +25,11 @@ class LabelingError(GripnetError, ValueError):
 
 class SplitError(GripnetError, ValueError):
     """A split cannot be computed or a saved split file is invalid."""
+
+
+class ModelLoadError(GripnetError, ValueError):
+    """An exported model cannot be trusted or used: checksum, versions, layout or window."""
+
+
+class ExportError(GripnetError, ValueError):
+    """A run or sweep cannot be exported (no winner, missing config, data gone, ...)."""

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import atomic_path, write_json_atomic, write_text_atomic
+from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
 from gripnet.control.policy import PolicyConfig
 from gripnet.data.datasets import Samples, fold_samples
 from gripnet.evaluation.metrics import METRIC_NAMES, capped_threshold, classification_metrics
@@ -50,19 +50,6 @@ def _nanstats(values: list[float]) -> tuple[float, float]:
     if a.size == 0:
         return math.nan, math.nan
     return float(a.mean()), float(a.std(ddof=1)) if a.size > 1 else 0.0
-
-
-def _json_safe(obj: Any) -> Any:
-    """NaN becomes null: JSON has no NaN, and a missing number must not read as zero."""
-    if isinstance(obj, float):
-        return None if math.isnan(obj) or math.isinf(obj) else obj
-    if isinstance(obj, Mapping):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    return obj
 
 
 class _Writer:
@@ -309,8 +296,8 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
     tb.close()
     metrics = _aggregate(cfg, spec, split, plan.synthetic, fold_rows, release_rows)
     _write_predictions(out / PREDICTIONS_FILE, pred_rows)
-    write_json_atomic(out / "release_timing.json", _json_safe(release_rows))
-    write_json_atomic(out / METRICS_FILE, _json_safe(metrics))
+    write_json_atomic(out / "release_timing.json", json_safe(release_rows))
+    write_json_atomic(out / METRICS_FILE, json_safe(metrics))
     from omegaconf import OmegaConf
 
     write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
@@ -394,5 +381,5 @@ def _save_model(clf: GripClassifier, stem: Path) -> None:
         with atomic_path(stem.with_suffix(".pt")) as tmp:
             torch.save(clf.model.state_dict(), tmp)
     write_json_atomic(
-        stem.with_suffix(".json"), _json_safe({"spec": asdict(clf.spec), "seed": clf.seed})
+        stem.with_suffix(".json"), json_safe({"spec": asdict(clf.spec), "seed": clf.seed})
     )

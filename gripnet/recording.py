@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import write_json_atomic
+from gripnet.atomic import replace_dir, write_json_atomic
 from gripnet.catalog import GESTURES, HAND_RELATIONS, ORIENTATIONS
 from gripnet.errors import LayoutError, RecordingError
 from gripnet.sensors import SensorLayout
@@ -249,23 +249,12 @@ def save_recording(
         if recording.labels is not None:
             np.save(tmp / LABELS_FILE, np.asarray(recording.labels, dtype=np.int8))
         _write_json(tmp / META_FILE, meta)
-        _replace_dir(tmp, folder)
+        replace_dir(tmp, folder)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     recording.path = folder
     return folder
-
-
-def _replace_dir(tmp: Path, folder: Path) -> None:
-    if folder.exists():
-        old = folder.with_name(f".{folder.name}.old")
-        shutil.rmtree(old, ignore_errors=True)
-        os.replace(folder, old)
-        os.replace(tmp, folder)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, folder)
 
 
 def _write_json(path: Path, data: Any) -> None:

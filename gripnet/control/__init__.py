@@ -1,1 +1,1 @@
-"""The release controller: policy (shared with evaluation) and, later, the live loop."""
+"""The release controller: policy (shared with evaluation), the fail-safe loop, virtual trials."""

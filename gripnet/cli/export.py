@@ -1,0 +1,64 @@
+"""``gripnet export``: a sweep's winner (or a named run's model) as a verified deployable folder.
+
+gripnet export multirun/2026-12-15/10-00-00 --out models/site_a
+gripnet export outputs/.../svm_location --worker u2 --out models/u2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+DESCRIPTION = """\
+Refit the model that `gripnet report` named in winner.json (or the model of a run folder) on
+all data in its scope (the run's dataset, or one worker's recordings with --worker), choose
+the capped operating threshold on held-back validation recordings, and write OUT atomically:
+model.ts and model.pt2 (torch models) or model.joblib (sklearn models) and manifest.json.
+Load it with gripnet.deploy.load_classifier(OUT). model.joblib is a pickle: load only exports
+you trust; load_classifier refuses a file whose SHA-256 differs from its manifest.
+"""
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "export",
+        help="refit and export a sweep's winner or a run's model (TorchScript, torch.export, joblib)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("source", metavar="SWEEP_OR_RUN_DIR", type=Path)
+    p.add_argument("--out", required=True, type=Path, metavar="MODELS_DIR")
+    p.add_argument("--worker", metavar="ID", help="fit on this worker's recordings only")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from gripnet.deploy.export import export_model
+
+    trainer = {"progress_bar": not args.quiet}
+    manifest = export_model(args.source, args.out, worker=args.worker, trainer=trainer).manifest
+    m, val = manifest["model"], manifest["validation"]
+    files = ", ".join(
+        f"{e['file']} ({e['bytes'] / 1e3:.0f} kB)" for e in manifest["files"].values()
+    )
+    print(f"exported  {m['name']} ({m['kind']}) -> {args.out}")
+    print(f"files     {files}, manifest.json")
+    print(f"window    k={manifest['window']['k']} stride={manifest['window']['stride']}")
+    cap = manifest["threshold_rule"]["max_early_release"]
+    print(f"threshold {manifest['threshold']:.4f} (early release <= {cap:g} on validation)")
+    if "capped" in val:
+        c = val["capped"]
+        print(
+            "validation "
+            + json.dumps(
+                {
+                    k: round(c[k], 4) if c[k] is not None else None
+                    for k in ("accuracy", "early_release_rate", "no_release_rate")
+                }
+            )
+        )
+    if manifest["training_data"]["synthetic"]:
+        print("note      trained on synthetic data")
+    return 0

@@ -1,0 +1,332 @@
+"""The release controller: the loop of Table 3, holding whenever anything is in doubt.
+
+Every control period the controller takes the newest frames, checks them, classifies the
+window, applies the :class:`~gripnet.control.policy.ReleasePolicy` and emits one decision::
+
+    {"t": 12.25, "decision": "hold", "p_release": 0.03, "latency_ms": 0.21,
+     "warnings": [], "frame_t": 12.25, "released_at": null}
+
+``t`` is the decision time and ``frame_t`` the newest frame's time, both in seconds on the
+stream's clock (from the recording's first frame in a replay). It holds, and says why in
+``warnings``, when:
+
+* no frame has arrived yet, or the window is not full yet (after start or after a fault);
+* the newest frame is older than ``timeout_s`` (a stale stream);
+* frames were dropped (two frames further apart than ``max_gap_frames`` frame periods) or a
+  frame's time did not advance;
+* a frame holds NaN, infinite, negative or out-of-range (> ``max_value``) values in a real
+  sensel, or has the wrong shape, or the source's layout does not match the model's;
+* the model raises, or returns something that is not a probability.
+
+A faulty frame empties the window, so decisions resume only once ``span`` good frames in a
+row have arrived, and every fault resets the policy's run of consecutive release decisions.
+A release is latched: once the robot has let go, the decision stays ``release``.
+
+Drivers push frames with :meth:`ReleaseController.push` (any thread) and ask for decisions
+with :meth:`ReleaseController.decide`; :func:`run_replay` and :func:`run_realtime` are the two
+loops gripnet ships.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from gripnet.control.policy import PolicyConfig, ReleasePolicy
+from gripnet.sensors import SensorLayout
+
+# Contact (for the minimum wait) must last this long; a bump of the glove is not contact.
+CONTACT_SUSTAIN_S = 0.3
+
+
+class WindowModel(Protocol):
+    """What the controller needs of a model (a :class:`~gripnet.deploy.DeployedClassifier`)."""
+
+    span: int
+    threshold: float
+    layout: SensorLayout
+
+    def predict_proba(self, frames: np.ndarray) -> Any: ...
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    period_s: float = 0.25
+    timeout_s: float = 0.5
+    max_gap_frames: float = 1.5
+    max_value: float | None = None
+    k_consecutive: int = 2
+    min_wait_s: float = 0.0
+    threshold: float | None = None  # None: the model's exported threshold
+    contact_level: float | None = None  # pressure sum that counts as contact (min wait)
+
+    def __post_init__(self) -> None:
+        for name in ("period_s", "timeout_s", "max_gap_frames"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"controller {name} must be a positive number, got {v!r}")
+        if self.max_value is not None and not self.max_value > 0:
+            raise ValueError(f"controller max_value must be > 0, got {self.max_value!r}")
+        if self.min_wait_s > 0 and self.contact_level is None:
+            raise ValueError("a minimum wait needs a contact_level (pressure sum at contact)")
+
+
+@dataclass
+class Decision:
+    t: float
+    decision: str
+    p_release: float | None
+    latency_ms: float
+    warnings: list[str] = field(default_factory=list)
+    frame_t: float | None = None
+    released_at: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class ReleaseController:
+    """Frames in (:meth:`push`), one hold/release decision per call of :meth:`decide`."""
+
+    def __init__(
+        self,
+        model: WindowModel,
+        config: ControllerConfig | None = None,
+        *,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.model = model
+        self.config = cfg = config or ControllerConfig()
+        self.layout = model.layout
+        self.span = int(model.span)
+        threshold = float(model.threshold if cfg.threshold is None else cfg.threshold)
+        self.policy = ReleasePolicy(
+            PolicyConfig(
+                threshold=threshold,
+                k_consecutive=cfg.k_consecutive,
+                min_wait_s=cfg.min_wait_s,
+                period_s=cfg.period_s,
+            )
+        )
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._mask = self.layout.mask
+        self._frame_dt = 1.0 / float(self.layout.fps)
+        self.reset()
+
+    def reset(self) -> None:
+        with self._lock:
+            self._frames: deque[np.ndarray] = deque(maxlen=self.span)
+            self._last_t: float | None = None
+            self._pending: list[str] = []
+            self._persistent: list[str] = []
+            self._contact_from: float | None = None
+            self.contact_s: float | None = None
+            self.policy.reset()
+
+    def check_source_layout(self, layout: SensorLayout) -> None:
+        """A source whose layout differs from the model's makes every decision hold."""
+        want = self.layout
+        if (layout.shape, layout.mask_hash, layout.units) != (
+            want.shape,
+            want.mask_hash,
+            want.units,
+        ) or abs(layout.fps - want.fps) > 1e-6 * want.fps:
+            msg = (
+                f"layout mismatch: source {layout.name} {layout.shape[0]}x{layout.shape[1]} "
+                f"{layout.units} {layout.fps:g} fps (mask {layout.mask_hash[:8]}), model "
+                f"{want.name} {want.shape[0]}x{want.shape[1]} {want.units} {want.fps:g} fps "
+                f"(mask {want.mask_hash[:8]})"
+            )
+            with self._lock:
+                self._persistent.append(msg)
+
+    # -- frames in -------------------------------------------------------------------------
+
+    def push(self, frame: np.ndarray, t: float) -> bool:
+        """Add the frame taken at time ``t`` (s); ``False`` if it was refused (see warnings)."""
+        problem = self._frame_problem(frame)
+        with self._lock:
+            if self._last_t is not None:
+                gap = t - self._last_t
+                if not gap > 0:
+                    problem = (
+                        problem
+                        or f"frame time did not advance ({t:.4f} s after {self._last_t:.4f} s)"
+                    )
+                elif gap > self.config.max_gap_frames * self._frame_dt:
+                    n = round(gap / self._frame_dt) - 1
+                    self._pending.append(f"dropped frames: ~{n} missing before t={t:.3f} s")
+                    self._frames.clear()
+            advanced = self._last_t is None or t > self._last_t
+            if advanced:
+                # A refused frame still shows the stream is alive: the next good frame is
+                # not reported as a drop, and the window refills from it.
+                self._last_t = float(t)
+            if problem:
+                self._pending.append(problem)
+                self._frames.clear()
+                self._contact_from = None
+                return False
+            self._frames.append(frame)
+            self._track_contact(frame, float(t))
+            return True
+
+    def _frame_problem(self, frame: Any) -> str | None:
+        shape = getattr(frame, "shape", None)
+        if shape is None or tuple(shape) != self.layout.shape:
+            return (
+                f"layout mismatch: frame shape {list(shape) if shape is not None else type(frame).__name__}, "
+                f"expected {list(self.layout.shape)}"
+            )
+        cells = np.asarray(frame)[self._mask]
+        if cells.dtype.kind == "f" and not np.isfinite(cells).all():
+            return "invalid frame: NaN or infinite values in real sensels"
+        if cells.size and cells.min() < 0:
+            return f"invalid frame: negative pressure ({float(cells.min()):.3g})"
+        top = self.config.max_value
+        if top is not None and cells.size and cells.max() > top:
+            return f"out-of-range frame: {float(cells.max()):.4g} > max_value {top:.4g}"
+        return None
+
+    def _track_contact(self, frame: np.ndarray, t: float) -> None:
+        level = self.config.contact_level
+        if level is None or self.contact_s is not None:
+            return
+        if float(np.asarray(frame, dtype=np.float64)[self._mask].sum()) >= level:
+            if self._contact_from is None:
+                self._contact_from = t
+            elif t - self._contact_from >= CONTACT_SUSTAIN_S:
+                self.contact_s = self._contact_from
+        else:
+            self._contact_from = None
+
+    # -- decisions out ---------------------------------------------------------------------
+
+    def decide(self, now: float) -> Decision:
+        """The decision at time ``now`` (s, the frames' clock) from the newest frames."""
+        start = self._clock()
+        with self._lock:
+            warnings = [*self._persistent, *self._pending]
+            self._pending = []
+            frames = list(self._frames)
+            last_t = self._last_t
+        p: float | None = None
+        if last_t is None:
+            warnings.append("no frame yet")
+        elif now - last_t > self.config.timeout_s:
+            warnings.append(
+                f"stale stream: no new frame for {now - last_t:.3f} s (timeout {self.config.timeout_s:g} s)"
+            )
+        elif len(frames) < self.span:
+            warnings.append(f"filling the window: {len(frames)} of {self.span} frames")
+        if not warnings:
+            try:
+                out = self.model.predict_proba(np.stack(frames))
+                p = float(np.asarray(out).reshape(-1)[0])
+                if not 0.0 <= p <= 1.0:  # also catches NaN
+                    warnings.append(f"model error: returned {p!r}, not a probability")
+                    p = None
+            except Exception as exc:  # any model failure is a hold, never a crash or a release
+                warnings.append(f"model error: {type(exc).__name__}: {exc}")
+                p = None
+        released = self.policy.step(
+            math.nan if p is None else p,
+            now,
+            contact_s=self.contact_s,
+            valid=not warnings,
+        )
+        return Decision(
+            t=round(float(now), 6),
+            decision="release" if released else "hold",
+            p_release=None if p is None else round(p, 6),
+            latency_ms=(self._clock() - start) * 1000.0,
+            warnings=warnings,
+            frame_t=None if last_t is None else round(last_t, 6),
+            released_at=self.policy.release_t,
+        )
+
+
+# -- loops -------------------------------------------------------------------------------------
+
+Sink = Callable[[dict[str, Any]], Any]
+
+
+def run_replay(
+    controller: ReleaseController,
+    frames: Iterable[tuple[float, np.ndarray]],
+    sink: Sink,
+    *,
+    speed: float | None = None,
+    stop_after_release: bool = False,
+) -> list[Decision]:
+    """Play ``(t, frame)`` pairs through the controller; one decision every period.
+
+    The decision at tick ``T`` sees the frames with ``t <= T``; ticks that fall in a gap of
+    the stream are decided when the next frame arrives (and find the stream stale).
+    ``speed`` plays that many times real time (``None``: as fast as possible).
+    """
+    period = controller.config.period_s
+    eps = 0.5 / float(controller.layout.fps)
+    out: list[Decision] = []
+    next_t: float | None = None
+    wall0 = time.monotonic()
+    t0: float | None = None
+
+    def emit(d: Decision) -> None:
+        out.append(d)
+        sink(d.to_dict())
+
+    for t, frame in frames:
+        if t0 is None:
+            t0 = next_t = float(t)
+        assert next_t is not None
+        while next_t < t - eps:
+            emit(controller.decide(next_t))
+            next_t += period
+        if speed is not None:
+            delay = wall0 + (t - t0) / speed - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        controller.push(frame, t)
+        if t >= next_t - eps:
+            emit(controller.decide(next_t))
+            next_t += period
+        if stop_after_release and controller.policy.released:
+            break
+    return out
+
+
+def run_realtime(
+    controller: ReleaseController,
+    sink: Sink,
+    *,
+    stop: threading.Event,
+    clock: Callable[[], float] = time.monotonic,
+) -> None:
+    """Decide every period on the wall clock until ``stop`` is set (frames come from push).
+
+    Frames must be pushed with times on the same ``clock``; a driver that stops pushing makes
+    the decisions go stale and hold.
+    """
+    period = controller.config.period_s
+    next_tick = clock()
+    while not stop.is_set():
+        sink(controller.decide(clock()).to_dict())
+        next_tick += period
+        stop.wait(max(0.0, next_tick - clock()))
+
+
+def recording_frames(
+    frames: np.ndarray, fps: float, start: int = 0
+) -> Iterator[tuple[float, np.ndarray]]:
+    """``(t, frame)`` of a frame array, ``t = i / fps`` from its first frame."""
+    for i in range(start, len(frames)):
+        yield i / fps, frames[i]

@@ -1,0 +1,163 @@
+"""What an exported model file holds: its preprocessing and the model, raw frames in.
+
+Every artifact takes the last ``span = (k - 1) * stride + 1`` frames of a stream, oldest
+first, as ``[N, span, rows, cols]`` in the layout's units, and returns P(release) ``[N]``. It
+picks every ``stride``-th frame itself and applies the mask and the normalisation itself, so a
+controller only keeps a short history of raw frames and never re-implements preprocessing.
+
+* :class:`ReleaseNet` wraps a bare gripnet net (:mod:`gripnet.models.nets`) for TorchScript
+  (``model.ts``) and ``torch.export`` (``model.pt2``).
+* :class:`SklearnReleaseModel` is what ``model.joblib`` holds: the sensel gather, the fitted
+  estimator and, for the RBF SVM, :class:`CompiledRBFSVC`.
+
+Why a compiled SVM: scikit-learn's ``predict_proba`` spends ~0.1 ms validating its input and
+evaluates the RBF kernel support vector by support vector; the same function as one BLAS
+matrix product gives the same probabilities (to float64 rounding, checked at export) in a
+fraction of the time at batch 1, which is what a 0.25 s control loop needs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+
+def window_span(k: int, stride: int) -> int:
+    """Frames from a window's oldest to its newest frame, inclusive."""
+    return (int(k) - 1) * int(stride) + 1
+
+
+class ReleaseNet(nn.Module):
+    """``[N, span, rows, cols]`` raw frames (oldest first) -> P(release) ``[N]``.
+
+    The net keeps its own mask (masked cells never reach it) and BatchNorm statistics; this
+    wrapper adds the window's stride and the sigmoid.
+    """
+
+    def __init__(self, net: nn.Module, stride: int) -> None:
+        super().__init__()
+        self.net = net.eval()
+        self.k = int(net.k)
+        self.stride = int(stride)
+        self.span = window_span(self.k, self.stride)
+        self.rows = int(net.in_shape[0])
+        self.cols = int(net.in_shape[1])
+
+    def forward(self, frames: Tensor) -> Tensor:
+        if frames.dim() != 4 or frames.shape[1] != self.span:
+            raise ValueError("expected frames [N, span, rows, cols] with the model's span")
+        if frames.shape[2] != self.rows or frames.shape[3] != self.cols:
+            raise ValueError("the frame shape does not match the model's layout")
+        x = frames[:, 0 :: self.stride].to(torch.float32)
+        return torch.sigmoid(self.net(x))
+
+
+class CompiledRBFSVC:
+    """P(release) of a fitted :class:`~gripnet.models.sklearn_models.NormalizedSVC` in NumPy.
+
+    The scaler as an affine map (or the per-frame L2 norm), the RBF kernel against the support
+    vectors as one matrix product, the SVC's dual coefficients and intercept, then the Platt
+    sigmoid of the calibration: exactly the estimator's function, in float64.
+    """
+
+    def __init__(self, model: Any) -> None:
+        from sklearn.preprocessing import MinMaxScaler, Normalizer, StandardScaler
+
+        scaler, svc = model.scaler_, model.svc_
+        if model.calibrated_ is None or len(model.classes_) != 2:
+            raise ValueError("only a binary NormalizedSVC with probability=True compiles")
+        calib = model.calibrated_.calibrated_classifiers_[0]
+        if len(calib.calibrators) != 1 or not hasattr(calib.calibrators[0], "a_"):
+            raise ValueError("only a sigmoid (Platt) calibration compiles")
+        n = model.n_features_in_
+        self.l2 = isinstance(scaler, Normalizer)
+        if isinstance(scaler, StandardScaler):
+            mean = scaler.mean_ if scaler.with_mean else np.zeros(n)
+            scale = scaler.scale_ if scaler.with_std else np.ones(n)
+            self.mul, self.add = 1.0 / scale, -mean / scale
+        elif isinstance(scaler, MinMaxScaler):
+            self.mul, self.add = scaler.scale_.copy(), scaler.min_.copy()
+        else:  # Normalizer or the identity
+            self.mul, self.add = None, None
+        self.sv = np.ascontiguousarray(svc.support_vectors_, dtype=np.float64)
+        self.sv_sq = np.einsum("ij,ij->i", self.sv, self.sv)
+        self.coef = np.ascontiguousarray(svc.dual_coef_[0], dtype=np.float64)
+        self.intercept = float(svc.intercept_[0])
+        self.gamma = float(svc._gamma)
+        self.a = float(calib.calibrators[0].a_)
+        self.b = float(calib.calibrators[0].b_)
+        # column of class 1 (release) in predict_proba: Platt gives P(classes_[1])
+        self.release_is_positive = bool(model.classes_[1] == 1)
+
+    @property
+    def n_support(self) -> int:
+        return int(self.sv.shape[0])
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=np.float64)
+        if self.mul is not None:
+            X = X * self.mul + self.add
+        elif self.l2:
+            norm = np.sqrt(np.einsum("ij,ij->i", X, X))
+            X = X / np.where(norm == 0, 1.0, norm)[:, None]
+        d2 = np.einsum("ij,ij->i", X, X)[:, None] - 2.0 * (X @ self.sv.T) + self.sv_sq[None, :]
+        f = np.exp(-self.gamma * np.maximum(d2, 0.0)) @ self.coef + self.intercept
+        p = 1.0 / (1.0 + np.exp(self.a * f + self.b))
+        return p if self.release_is_positive else 1.0 - p
+
+
+class SklearnReleaseModel:
+    """``model.joblib``: sensel gather + fitted estimator, ``[N, span, rows, cols]`` -> ``[N]``."""
+
+    def __init__(
+        self,
+        estimator: Any,
+        *,
+        sensel_index: np.ndarray,
+        shape: tuple[int, int],
+        k: int,
+        stride: int,
+        compiled: CompiledRBFSVC | None = None,
+    ) -> None:
+        self.estimator = estimator
+        self.sensel_index = np.asarray(sensel_index, dtype=np.int64)
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.k, self.stride = int(k), int(stride)
+        self.span = window_span(self.k, self.stride)
+        self.compiled = compiled
+        classes = list(estimator.classes_)
+        if 1 not in classes:
+            raise ValueError("the estimator has no release class (1)")
+        self.release_column = classes.index(1)
+
+    def features(self, frames: np.ndarray) -> np.ndarray:
+        if frames.ndim != 4 or frames.shape[1] != self.span or frames.shape[2:] != self.shape:
+            raise ValueError(
+                f"expected frames [N, {self.span}, {self.shape[0]}, {self.shape[1]}], "
+                f"got {list(frames.shape)}"
+            )
+        x = frames[:, 0 :: self.stride].reshape(frames.shape[0], self.k, -1)
+        return x[:, :, self.sensel_index].reshape(frames.shape[0], -1).astype(np.float32)
+
+    def predict_proba(self, frames: np.ndarray) -> np.ndarray:
+        X = self.features(frames)
+        if self.compiled is not None:
+            return self.compiled(X).astype(np.float32)
+        return self.estimator.predict_proba(X)[:, self.release_column].astype(np.float32)
+
+    def predict_proba_reference(self, frames: np.ndarray) -> np.ndarray:
+        """The estimator's own ``predict_proba`` (the compiled path's reference)."""
+        X = self.features(frames)
+        return self.estimator.predict_proba(X)[:, self.release_column].astype(np.float32)
+
+
+def compile_sklearn(estimator: Any) -> CompiledRBFSVC | None:
+    """:class:`CompiledRBFSVC` for a calibrated NormalizedSVC, ``None`` for other estimators."""
+    from gripnet.models.sklearn_models import NormalizedSVC
+
+    if isinstance(estimator, NormalizedSVC) and estimator.probability:
+        return CompiledRBFSVC(estimator)
+    return None

@@ -1,0 +1,327 @@
+"""``gripnet export``: refit a sweep's winner (or a named run's model) and write a deployable
+artifact with its manifest.
+
+The scope of the refit is the run's whole dataset, or one worker's recordings with
+``worker``. A validation part of whole recordings (the run's ``data.val_fraction``, seeded) is
+held back from fitting: torch nets early-stop on it, and the operating threshold is chosen on
+it with the fitted model itself -- the lowest threshold whose early-release rate there stays
+under the run's ``eval.max_early_release`` -- so the threshold in the manifest belongs to the
+model in the file. Nothing is written until every file has been loaded back through
+:func:`~gripnet.deploy.loader.load_classifier` and gives the in-memory model's probabilities.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gripnet.atomic import atomic_dir, json_safe, write_json_atomic
+from gripnet.data.datasets import Samples, select_samples
+from gripnet.data.index import DatasetIndex
+from gripnet.deploy.artifacts import (
+    ReleaseNet,
+    SklearnReleaseModel,
+    compile_sklearn,
+    window_span,
+)
+from gripnet.deploy.manifest import (
+    CLASS_NAMES,
+    FILE_NAMES,
+    FORMAT,
+    MANIFEST_FILE,
+    library_versions,
+    sha256_file,
+)
+from gripnet.errors import ExportError
+from gripnet.evaluation.metrics import capped_threshold, classification_metrics
+from gripnet.models.classifier import GripClassifier, window_frames
+from gripnet.models.registry import model_spec
+
+WINNER_FILE = "winner.json"
+# Exported and in-memory probabilities must agree to this (float32 rounding of one model).
+AGREEMENT_ATOL = 1e-5
+# Contact, for the controller's minimum wait: the pressure sum reaches this fraction of the
+# median pressure sum of firm (release-labelled) training frames.
+CONTACT_FRACTION = 0.05
+
+
+@dataclass(frozen=True)
+class Exported:
+    """An export: its folder, the manifest written there and the fitted in-memory model."""
+
+    folder: Path
+    manifest: dict[str, Any]
+    classifier: GripClassifier
+
+
+def resolve_run(source: str | os.PathLike[str]) -> tuple[Path, dict[str, Any] | None]:
+    """The run folder to export and the winner record that chose it (``None`` for a run)."""
+    src = Path(source)
+    if not src.is_dir():
+        raise ExportError(f"{src}: not a folder (expected a sweep folder or a run folder)")
+    if (src / WINNER_FILE).is_file():
+        record = json.loads((src / WINNER_FILE).read_text(encoding="utf-8"))
+        winner = record.get("winner")
+        if not winner:
+            raise ExportError(
+                f"{src / WINNER_FILE}: names no winner ({record.get('reason') or 'no reason given'}); "
+                "export a run folder of the sweep by name to deploy a model anyway"
+            )
+        run = Path(winner["run_dir"])
+        if not run.is_absolute() and not run.is_dir():
+            run = src / run.name
+        return run, record
+    if (src / "config.yaml").is_file() and (src / "metrics.json").is_file():
+        return src, None
+    if any((c / "metrics.json").is_file() for c in src.iterdir() if c.is_dir()):
+        raise ExportError(
+            f"{src}: a sweep without {WINNER_FILE}; run `gripnet report {src}` first, or name "
+            "one of its run folders"
+        )
+    raise ExportError(f"{src}: neither a sweep (no {WINNER_FILE}) nor a run (no config.yaml)")
+
+
+def _scope(index: DatasetIndex, worker: str | None, where: str) -> list[int]:
+    users = [str(u) for u in index.column("user")]
+    if worker is None:
+        return list(range(len(index)))
+    pos = [i for i, u in enumerate(users) if u == worker]
+    if not pos:
+        raise ExportError(
+            f"{where}: no recording of worker {worker!r}; workers: {', '.join(sorted(set(users)))}"
+        )
+    return pos
+
+
+def _validation_recordings(recs: list[int], fraction: float, seed: int) -> list[int]:
+    if len(recs) < 2 or fraction <= 0:
+        return []
+    n_val = min(len(recs) - 1, max(1, round(fraction * len(recs))))
+    rng = np.random.default_rng([seed, 7])
+    return sorted(int(r) for r in rng.choice(recs, size=n_val, replace=False))
+
+
+def _data_facts(index: DatasetIndex, recs: list[int], train: Samples) -> dict[str, Any]:
+    """Content hash of the frames in scope, their value range and the contact level."""
+    from gripnet.pressure import pressure_sum
+
+    h = hashlib.sha256()
+    vmax = 0.0
+    firm: list[np.ndarray] = []
+    ytrain = train.labels(index)
+    for p in recs:
+        rec = index.recordings[p]
+        path = index.root / rec.row.path / "frames.npy"
+        h.update(rec.id.encode() + b"\0" + sha256_file(path).encode())
+        frames = rec.frames.read(0, rec.n_frames)
+        vmax = max(vmax, float(frames[:, index.layout.mask].max(initial=0)))
+        at = train.frame[(train.rec == p) & (ytrain == 1)]
+        if at.size:
+            firm.append(pressure_sum(frames[at], index.layout))
+    level = float(np.median(np.concatenate(firm))) * CONTACT_FRACTION if firm else None
+    return {"frames_sha256": h.hexdigest(), "value_max": vmax, "contact_level": level}
+
+
+def _spans(index: DatasetIndex, samples: Samples, span: int, limit: int) -> np.ndarray:
+    """Raw frame histories ``[N, span, rows, cols]`` of up to ``limit`` samples."""
+    take = samples.subset(np.linspace(0, len(samples) - 1, min(limit, len(samples))).astype(int))
+    parts = [
+        window_frames(index, rec, take.frame[where], span, 1) for rec, where in take.by_recording()
+    ]
+    return np.concatenate(parts)
+
+
+def _write_torch(clf: GripClassifier, folder: Path, example: np.ndarray) -> dict[str, str]:
+    import torch
+
+    net = ReleaseNet(clf.model.cpu().eval(), clf.spec.stride).eval()
+    files = {}
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*torch.jit.*", category=DeprecationWarning)
+        scripted = torch.jit.script(net)
+        scripted.save(str(folder / FILE_NAMES["torchscript"]))
+    files["torchscript"] = FILE_NAMES["torchscript"]
+    x = torch.from_numpy(example[:2].astype(np.float32))
+    batch = torch.export.Dim("batch", min=1, max=1 << 16)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*_flat_weights.*", category=UserWarning)
+        program = torch.export.export(net, (x,), dynamic_shapes={"frames": {0: batch}})
+    torch.export.save(program, str(folder / FILE_NAMES["torch.export"]))
+    files["torch.export"] = FILE_NAMES["torch.export"]
+    return files
+
+
+def _write_sklearn(clf: GripClassifier, folder: Path) -> tuple[dict[str, str], dict[str, Any]]:
+    import joblib
+
+    compiled = compile_sklearn(clf.model)
+    art = SklearnReleaseModel(
+        clf.model,
+        sensel_index=clf.layout.sensel_index,
+        shape=clf.layout.shape,
+        k=clf.spec.k,
+        stride=clf.spec.stride,
+        compiled=compiled,
+    )
+    joblib.dump(art, folder / FILE_NAMES["joblib"])
+    info = {"compiled_svm": compiled is not None}
+    if compiled is not None:
+        info["n_support_vectors"] = compiled.n_support
+    return {"joblib": FILE_NAMES["joblib"]}, info
+
+
+def export_model(
+    source: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    worker: str | None = None,
+    trainer: dict[str, Any] | None = None,
+) -> Exported:
+    """Refit and export to folder ``out`` (replaced whole, atomically, once verified)."""
+    from omegaconf import OmegaConf
+
+    run, winner = resolve_run(source)
+    cfg_path = run / "config.yaml"
+    if not cfg_path.is_file():
+        raise ExportError(f"{cfg_path}: not found (the run to export has no resolved config)")
+    cfg = OmegaConf.load(cfg_path)
+    metrics = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
+    spec = model_spec(cfg.model)
+    seed = int(cfg.seed)
+    data_path = Path(str(cfg.data.path))
+    if not data_path.is_dir():
+        raise ExportError(
+            f"{cfg_path}: data.path {data_path} does not exist (run from where "
+            "the sweep ran, or set GRIPNET_ROOT)"
+        )
+    index = DatasetIndex.from_folder(data_path)
+    recs = _scope(index, worker, str(data_path))
+    val_recs = _validation_recordings(recs, float(cfg.data.get("val_fraction", 0.2)), seed)
+    ts = int(cfg.data.get("time_subsample", 1))
+    masks_train = {
+        index.recordings[p].id: np.ones(index.recordings[p].n_frames, bool)
+        for p in recs
+        if p not in val_recs
+    }
+    masks_val = {
+        index.recordings[p].id: np.ones(index.recordings[p].n_frames, bool) for p in val_recs
+    }
+    train = select_samples(index, masks=masks_train, time_subsample=ts)
+    val = select_samples(index, masks=masks_val, time_subsample=ts) if val_recs else None
+    if len(train) == 0:
+        raise ExportError(f"{data_path}: no labelled frame in the export's scope")
+    clf = GripClassifier(spec, index.layout, seed=seed)
+    trainer_cfg = (
+        dict(OmegaConf.to_container(cfg.trainer, resolve=True)) if trainer is None else trainer
+    )
+    clf.fit(index, train, val, trainer=trainer_cfg)
+    cap = float(cfg.eval.max_early_release)
+    validation: dict[str, Any] = {"recordings": [index.recordings[p].id for p in val_recs]}
+    if val is not None and len(val):
+        yv, pv = val.labels(index), clf.predict_samples(index, val)
+        threshold = capped_threshold(yv, pv, cap)
+        validation |= {
+            "n_samples": len(val),
+            "at_0.5": classification_metrics(yv, pv, 0.5),
+            "capped": classification_metrics(yv, pv, threshold),
+        }
+    else:
+        threshold = 0.5
+        validation["note"] = "one recording in scope: no validation part, threshold 0.5"
+    span = window_span(spec.k, spec.stride)
+    check = _spans(index, val if val is not None and len(val) else train, span, 256)
+    reference = clf.predict_proba(check[:, :: spec.stride])
+    facts = _data_facts(index, recs, train)
+    synth_file = data_path / "synth.json"
+    synth = json.loads(synth_file.read_text(encoding="utf-8")) if synth_file.is_file() else None
+    out = Path(out)
+    with atomic_dir(out) as tmp:
+        extra: dict[str, Any] = {}
+        if spec.kind == "torch":
+            files = _write_torch(clf, tmp, check)
+            default = "torchscript"
+        else:
+            files, extra = _write_sklearn(clf, tmp)
+            default = "joblib"
+        manifest = {
+            "format": FORMAT,
+            "model": {
+                "name": spec.name,
+                "kind": spec.kind,
+                "params": spec.params,
+                "optim": spec.optim,
+                "seed": seed,
+                **extra,
+            },
+            "files": {
+                fmt: {
+                    "file": name,
+                    "sha256": sha256_file(tmp / name),
+                    "bytes": (tmp / name).stat().st_size,
+                }
+                for fmt, name in files.items()
+            },
+            "default_format": default,
+            "layout": index.layout.to_dict(),
+            "window": {"k": spec.k, "stride": spec.stride, "span": span},
+            "threshold": float(threshold),
+            "threshold_rule": {
+                "max_early_release": cap,
+                "chosen_on": "the validation recordings, with this model",
+            },
+            "policy": OmegaConf.to_container(cfg.eval.policy, resolve=True),
+            "class_names": list(CLASS_NAMES),
+            "training_data": {
+                "dataset": str(data_path.resolve()),
+                "worker": worker,
+                "index_hash": index.hash,
+                "frames_sha256": facts["frames_sha256"],
+                "n_recordings": len(recs),
+                "n_train_samples": len(train),
+                "time_subsample": ts,
+                "value_max": facts["value_max"],
+                "contact_level": facts["contact_level"],
+                "synthetic": synth is not None,
+                "synth": synth,
+            },
+            "split_hash": metrics.get("split_hash"),
+            "selection": {
+                "source": str(Path(source).resolve()),
+                "run_dir": str(run.resolve()),
+                "split": metrics.get("split"),
+                "run_aggregate": metrics.get("aggregate"),
+                "winner": None if winner is None else winner.get("winner"),
+                "rule": None if winner is None else winner.get("rule"),
+            },
+            "validation": validation,
+            "versions": library_versions(),
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        }
+        write_json_atomic(tmp / MANIFEST_FILE, json_safe(manifest))
+        _verify(tmp, manifest, index, reference, check)
+    return Exported(out, manifest, clf)
+
+
+def _verify(
+    folder: Path, manifest: dict[str, Any], index: DatasetIndex, ref: np.ndarray, x: np.ndarray
+) -> None:
+    from gripnet.deploy.loader import load_classifier
+
+    k, stride = manifest["window"]["k"], manifest["window"]["stride"]
+    for fmt in manifest["files"]:
+        model = load_classifier(folder, layout=index.layout, window=(k, stride), format=fmt)
+        got = np.asarray(model.predict_proba(x))
+        diff = float(np.max(np.abs(got - ref))) if ref.size else 0.0
+        if not diff <= AGREEMENT_ATOL:
+            raise ExportError(
+                f"{fmt}: the exported model's probabilities differ from the fitted model's by "
+                f"up to {diff:.3g} (> {AGREEMENT_ATOL}); nothing was written"
+            )

@@ -1,0 +1,187 @@
+"""Loading an exported model: verify first, deserialise second, check against the caller.
+
+:func:`load_classifier` reads ``manifest.json``, computes the SHA-256 of the model file and
+compares it with the manifest *before* the file is deserialised (``model.joblib`` is a pickle:
+loading a tampered one would run its code), checks the versions of the libraries that read
+it, then loads it and checks the layout and window against the caller's. Every failure is a
+:class:`~gripnet.errors.ModelLoadError` that says what did not match.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gripnet.deploy.manifest import (
+    CLASS_NAMES,
+    read_manifest,
+    sha256_file,
+    version_problems,
+)
+from gripnet.errors import ModelLoadError
+from gripnet.sensors import SensorLayout
+
+
+class DeployedClassifier:
+    """One interface for every export format: ``predict_proba(frames)`` and ``decide(frames)``.
+
+    ``frames`` are the last :attr:`span` raw frames of a stream, oldest first, in the layout's
+    units: ``[span, rows, cols]`` (one decision; ``[rows, cols]`` also works when the span is
+    1) or ``[N, span, rows, cols]`` (a batch). The model applies its own mask, normalisation,
+    window and stride. Values are not validated here (that is the controller's job, once per
+    frame, not once per call).
+    """
+
+    def __init__(self, folder: Path, manifest: dict[str, Any], fmt: str, impl: Any) -> None:
+        self.folder = folder
+        self.manifest = manifest
+        self.format = fmt
+        self._impl = impl
+        self.layout = SensorLayout.from_dict(manifest["layout"], source=f"{folder}/manifest.json")
+        w = manifest["window"]
+        self.k, self.stride, self.span = int(w["k"]), int(w["stride"]), int(w["span"])
+        self.threshold = float(manifest["threshold"])
+        self.class_names = tuple(manifest["class_names"])
+        if fmt == "joblib":
+            self._predict = impl.predict_proba
+        else:
+            import torch
+
+            def _torch_predict(frames: np.ndarray) -> np.ndarray:
+                with torch.inference_mode():
+                    return impl(torch.from_numpy(frames)).numpy()
+
+            self._predict = _torch_predict
+
+    @property
+    def worker(self) -> str | None:
+        return self.manifest["training_data"].get("worker")
+
+    def _batch(self, frames: np.ndarray) -> tuple[np.ndarray, bool]:
+        x = np.asarray(frames, dtype=np.float32)
+        single = x.ndim in (2, 3)
+        if x.ndim == 2:
+            x = x[None]
+        if x.ndim == 3:
+            x = x[None]
+        rows, cols = self.layout.shape
+        if x.ndim != 4 or x.shape[1:] != (self.span, rows, cols):
+            raise ValueError(
+                f"expected frames [N, {self.span}, {rows}, {cols}] or [{self.span}, {rows}, "
+                f"{cols}] (the last {self.span} frames, oldest first), got {list(np.shape(frames))}"
+            )
+        return x, single
+
+    def predict_proba(self, frames: np.ndarray) -> np.ndarray | float:
+        """P(release): a float for one window, an array ``[N]`` for a batch."""
+        x, single = self._batch(frames)
+        p = np.asarray(self._predict(x), dtype=np.float32).reshape(-1)
+        return float(p[0]) if single else p
+
+    def decide(self, frames: np.ndarray) -> np.ndarray | bool:
+        """``True`` (release) where P(release) >= the exported threshold, else ``False``.
+
+        One frame's decision only: the controller's policy adds k consecutive decisions, the
+        minimum wait and the latch on top.
+        """
+        p = self.predict_proba(frames)
+        return bool(p >= self.threshold) if isinstance(p, float) else p >= self.threshold
+
+    def __repr__(self) -> str:
+        m = self.manifest["model"]
+        return (
+            f"DeployedClassifier({m['name']}, {self.format}, span={self.span}, "
+            f"threshold={self.threshold:.4g}, layout={self.layout.name})"
+        )
+
+
+def _check_layout(manifest: dict[str, Any], layout: SensorLayout, where: str) -> None:
+    want = manifest["layout"]
+    problems = []
+    if list(layout.shape) != list(want["shape"]):
+        problems.append(f"grid {list(layout.shape)} vs the model's {want['shape']}")
+    if layout.mask_hash != want["mask_sha256"]:
+        problems.append("a different sensel mask (mask hash differs)")
+    if layout.units != want["units"]:
+        problems.append(f"units {layout.units} vs the model's {want['units']}")
+    if abs(float(layout.fps) - float(want["fps"])) > 1e-6 * float(want["fps"]):
+        problems.append(f"{layout.fps:g} fps vs the model's {float(want['fps']):g} fps")
+    if problems:
+        raise ModelLoadError(
+            f"{where}: the caller's layout {layout.name!r} does not match: " + "; ".join(problems)
+        )
+
+
+def load_classifier(
+    path: str | os.PathLike[str],
+    *,
+    layout: SensorLayout | None = None,
+    window: tuple[int, int] | None = None,
+    format: str | None = None,
+    allow_version_mismatch: bool = False,
+) -> DeployedClassifier:
+    """Verify and load the export in folder ``path`` (or the folder of a file in it).
+
+    ``layout`` and ``window`` ``(k, stride)`` are the caller's: a mismatch is an error at load
+    time, not a wrong answer later. ``format`` picks one of the manifest's files (default: its
+    ``default_format``). A library version that may not read the file is an error, or a
+    warning with ``allow_version_mismatch=True``.
+    """
+    folder = Path(path)
+    if folder.is_file():
+        folder = folder.parent
+    manifest = read_manifest(folder)
+    where = str(folder / "manifest.json")
+    fmt = format or manifest["default_format"]
+    if fmt not in manifest["files"]:
+        raise ModelLoadError(
+            f"{where}: no {fmt!r} file in this export; it has {', '.join(manifest['files'])}"
+        )
+    entry = manifest["files"][fmt]
+    file = folder / entry["file"]
+    if not file.is_file():
+        raise ModelLoadError(f"{file}: missing (listed in {where})")
+    digest = sha256_file(file)
+    if digest != entry["sha256"]:
+        raise ModelLoadError(
+            f"{file}: SHA-256 {digest[:16]}... does not match the manifest's "
+            f"{str(entry['sha256'])[:16]}...; the file was changed after export and is not "
+            "loaded (a joblib file is a pickle and could run code)"
+        )
+    problems = version_problems(fmt, manifest["versions"])
+    if problems:
+        msg = f"{file}: library versions differ from the export's: " + "; ".join(problems)
+        if not allow_version_mismatch:
+            raise ModelLoadError(msg + " (pass allow_version_mismatch=True to load anyway)")
+        warnings.warn(msg, stacklevel=2)
+    if layout is not None:
+        _check_layout(manifest, layout, where)
+    w = manifest["window"]
+    if window is not None and (int(window[0]), int(window[1])) != (int(w["k"]), int(w["stride"])):
+        raise ModelLoadError(
+            f"{where}: the caller's window k={window[0]}, stride={window[1]} does not match the "
+            f"model's k={w['k']}, stride={w['stride']}"
+        )
+    if tuple(manifest["class_names"]) != CLASS_NAMES:
+        raise ModelLoadError(
+            f"{where}: class_names {manifest['class_names']} are not {CLASS_NAMES}"
+        )
+    if fmt == "joblib":
+        import joblib
+
+        impl = joblib.load(file)
+    elif fmt == "torchscript":
+        import torch
+
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*torch.jit.*", category=DeprecationWarning)
+            impl = torch.jit.load(str(file), map_location="cpu").eval()
+    else:
+        import torch
+
+        impl = torch.export.load(str(file)).module()
+    return DeployedClassifier(folder, manifest, fmt, impl)

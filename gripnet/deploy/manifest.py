@@ -1,0 +1,137 @@
+"""``manifest.json`` of an exported model: what it is, what it expects, how to verify it.
+
+The manifest is the only file read before the model file is verified: it names the model
+file(s) with their SHA-256, the sensor layout (shape, mask hash, units, fps), the window, the
+operating threshold, the class names, the data and split it came from, the metrics that chose
+it and the library versions that wrote it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from gripnet.errors import ModelLoadError
+
+MANIFEST_FILE = "manifest.json"
+FORMAT = "gripnet-model/1"
+CLASS_NAMES = ("hold", "release")
+# file format name -> file name inside an export folder
+FILE_NAMES = {"joblib": "model.joblib", "torchscript": "model.ts", "torch.export": "model.pt2"}
+REQUIRED_KEYS = (
+    "format",
+    "model",
+    "files",
+    "default_format",
+    "layout",
+    "window",
+    "threshold",
+    "class_names",
+    "training_data",
+    "versions",
+    "created",
+)
+
+
+def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def library_versions() -> dict[str, str]:
+    """Versions of what reads and writes model files (recorded at export, checked at load)."""
+    import numpy
+    import sklearn
+    import torch
+
+    import gripnet
+
+    return {
+        "gripnet": gripnet.__version__,
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scikit-learn": sklearn.__version__,
+        "torch": torch.__version__.split("+")[0],
+    }
+
+
+def _major_minor(version: str) -> tuple[int, int]:
+    parts = version.split("+")[0].split(".")
+    try:
+        return int(parts[0]), int(parts[1]) if len(parts) > 1 else 0
+    except ValueError:
+        return (-1, -1)
+
+
+# Which libraries deserialise each format, and how strictly their versions must agree:
+# pickled scikit-learn objects are only guaranteed to load in the version that wrote them;
+# TorchScript and torch.export archives load in the same or a newer torch.
+_READERS = {
+    "joblib": (("scikit-learn", "same"), ("numpy", "same_major")),
+    "torchscript": (("torch", "not_older"),),
+    "torch.export": (("torch", "not_older"),),
+}
+
+
+def version_problems(fmt: str, written: Mapping[str, str]) -> list[str]:
+    """Why the running libraries may not read a ``fmt`` file written with ``written``."""
+    running = library_versions()
+    problems = []
+    for lib, rule in _READERS.get(fmt, ()):
+        if lib not in written:
+            problems.append(f"{lib}: the manifest does not say which version wrote the file")
+            continue
+        w, r = _major_minor(written[lib]), _major_minor(running[lib])
+        ok = {
+            "same": w == r,
+            "same_major": w[0] == r[0],
+            "not_older": r[0] == w[0] and r[1] >= w[1],
+        }[rule]
+        if not ok:
+            problems.append(f"{lib}: written by {written[lib]}, running {running[lib]}")
+    return problems
+
+
+def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
+    """The checked manifest of export ``folder`` (errors name the file and the field)."""
+    path = Path(folder) / MANIFEST_FILE
+    if not path.is_file():
+        raise ModelLoadError(f"{path}: not found (is {folder} a gripnet export folder?)")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelLoadError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(manifest, dict):
+        raise ModelLoadError(f"{path}: expected a JSON object")
+    missing = [k for k in REQUIRED_KEYS if k not in manifest]
+    if missing:
+        raise ModelLoadError(f"{path}: missing field(s) {', '.join(missing)}")
+    if manifest["format"] != FORMAT:
+        raise ModelLoadError(
+            f"{path}: field 'format' is {manifest['format']!r}, expected {FORMAT!r}"
+        )
+    files = manifest["files"]
+    if not isinstance(files, dict) or not files:
+        raise ModelLoadError(f"{path}: field 'files' must name at least one model file")
+    for fmt, entry in files.items():
+        if fmt not in FILE_NAMES:
+            raise ModelLoadError(f"{path}: files.{fmt}: unknown format")
+        if not isinstance(entry, dict) or not {"file", "sha256"} <= set(entry):
+            raise ModelLoadError(f"{path}: files.{fmt} needs 'file' and 'sha256'")
+        if Path(entry["file"]).name != entry["file"]:
+            raise ModelLoadError(f"{path}: files.{fmt}.file must be a plain file name")
+    window = manifest["window"]
+    if not isinstance(window, dict) or not {"k", "stride", "span"} <= set(window):
+        raise ModelLoadError(f"{path}: field 'window' needs k, stride and span")
+    thr = manifest["threshold"]
+    if not isinstance(thr, int | float) or thr != thr or thr < 0:
+        raise ModelLoadError(f"{path}: field 'threshold' must be a number >= 0, got {thr!r}")
+    return manifest

@@ -1,0 +1,231 @@
+"""The release controller: fail-safe holds under injected faults, policy, replay, CLI."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from conftest import small_layout
+
+from gripnet.control.controller import (
+    ControllerConfig,
+    ReleaseController,
+    recording_frames,
+    run_realtime,
+    run_replay,
+)
+from gripnet.sensors import layout_from_mask
+
+FPS = 20.0
+LAYOUT = small_layout(fps=FPS)
+
+
+class FakeModel:
+    """A model of the controller's protocol: P(release) from a function of the window."""
+
+    def __init__(self, fn, span=1, threshold=0.5, layout=LAYOUT):
+        self.fn, self.span, self.threshold, self.layout = fn, span, threshold, layout
+        self.calls = 0
+
+    def predict_proba(self, frames):
+        self.calls += 1
+        assert frames.shape == (self.span, *self.layout.shape)
+        return self.fn(frames)
+
+
+def always(p):
+    return FakeModel(lambda frames: p)
+
+
+def stream(seconds=3.0, fps=FPS, value=5.0):
+    """A steady, valid stream: ``(t, frame)`` at ``fps``."""
+    frame = np.full(LAYOUT.shape, value, dtype=np.float32) * LAYOUT.mask
+    return [(i / fps, frame.copy()) for i in range(int(seconds * fps))]
+
+
+def _replay(model, frames, **cfg):
+    c = ReleaseController(model, ControllerConfig(**cfg))
+    return c, run_replay(c, frames, lambda d: None)
+
+
+def test_a_clean_stream_with_a_confident_model_releases_after_k_decisions():
+    c, ds = _replay(always(0.99), stream(), k_consecutive=3)
+    assert [d.decision for d in ds[:4]] == ["hold", "hold", "release", "release"]
+    assert ds[2].released_at == 0.5 and all(not d.warnings for d in ds)
+    assert [d.t for d in ds[:3]] == [0.0, 0.25, 0.5]
+    assert all(d.decision == "release" for d in ds[2:])  # latched
+
+
+def test_the_release_is_latched_and_a_low_probability_resets_the_run():
+    ps = iter([0.9, 0.1, 0.9, 0.9, 0.1, 0.1])
+    model = FakeModel(lambda f: next(ps, 0.0))
+    _, ds = _replay(model, stream(1.5), k_consecutive=2)
+    assert [d.decision for d in ds] == ["hold", "hold", "hold", "release", "release", "release"]
+
+
+def _stale():
+    return stream(0.1)  # frames stop; the controller is asked at later ticks below
+
+
+def _dropped():
+    return stream()[::2]  # every other frame missing
+
+
+def _nan():
+    out = stream()
+    for _, f in out:
+        f[1, 1] = np.nan
+    return out
+
+
+def _inf():
+    out = stream()
+    for _, f in out:
+        f[2, 3] = np.inf
+    return out
+
+
+def _negative():
+    out = stream()
+    for _, f in out:
+        f[2, 2] = -1.0
+    return out
+
+
+def _too_high():
+    return stream(value=1e6)
+
+
+def _wrong_shape():
+    return [(t, np.zeros((5, 6), np.float32)) for t, _ in stream()]
+
+
+def _time_stuck():
+    return [(0.0, f) for _, f in stream()]
+
+
+SCENARIOS = {
+    "stale": (_stale, always(0.99), "stale stream"),
+    "dropped": (_dropped, always(0.99), "dropped frames"),
+    "nan": (_nan, always(0.99), "NaN"),
+    "inf": (_inf, always(0.99), "NaN or infinite"),
+    "negative": (_negative, always(0.99), "negative"),
+    "out_of_range": (_too_high, always(0.99), "out-of-range"),
+    "wrong_shape": (_wrong_shape, always(0.99), "layout mismatch"),
+    "time_stuck": (_time_stuck, always(0.99), "did not advance"),
+    "model_raises": (stream, FakeModel(lambda f: 1 / 0), "ZeroDivisionError"),
+    "model_nan": (stream, always(float("nan")), "not a probability"),
+    "model_above_one": (stream, always(1.5), "not a probability"),
+    "model_bad_output": (stream, FakeModel(lambda f: "yes"), "model error"),
+}
+
+
+def test_every_injected_fault_holds_with_a_warning_and_never_releases():
+    releases, decisions = 0, 0
+    for name, (make, model, warning) in SCENARIOS.items():
+        c = ReleaseController(model, ControllerConfig(k_consecutive=2, max_value=100.0))
+        if name == "stale":  # frames until 0.1 s, then the driver keeps asking
+            for t, f in make():
+                c.push(f, t)
+            ds = [c.decide(t) for t in np.arange(0.75, 5.0, 0.25)]
+        else:
+            ds = run_replay(c, make(), lambda d: None)
+        assert ds, name
+        for d in ds[1:] if name in ("dropped", "time_stuck") else ds:
+            # the first frame of these streams is fine; every later decision is in doubt
+            decisions += 1
+            releases += d.decision == "release"
+            assert d.decision == "hold", (name, d)
+            assert any(warning in w for w in d.warnings), (name, d.warnings)
+            assert d.p_release is None or name == "stale"
+    assert decisions > 100 and releases == 0
+
+
+def test_the_source_layout_is_checked_and_a_mismatch_always_holds():
+    c = ReleaseController(always(0.99), ControllerConfig(k_consecutive=1))
+    other = layout_from_mask(np.ones(LAYOUT.shape, bool), fps=FPS)
+    c.check_source_layout(other)
+    ds = run_replay(c, stream(), lambda d: None)
+    assert all(d.decision == "hold" and "layout mismatch" in d.warnings[0] for d in ds)
+    ok = ReleaseController(always(0.99), ControllerConfig(k_consecutive=1))
+    ok.check_source_layout(LAYOUT)
+    assert run_replay(ok, stream(), lambda d: None)[0].decision == "release"
+
+
+def test_after_a_fault_the_window_refills_before_any_prediction():
+    frames = stream(2.0)
+    frames[10][1][1, 1] = np.nan  # t = 0.5 s
+    model = FakeModel(lambda f: 0.99, span=5)
+    _, ds = _replay(model, frames, k_consecutive=1)
+    by_t = {d.t: d for d in ds}
+    assert "filling the window: 1 of 5" in by_t[0.0].warnings[0]
+    assert by_t[0.25].decision == "release"  # 5 frames by 0.2 s
+    model2 = FakeModel(lambda f: 0.2, span=5)
+    _, ds2 = _replay(model2, frames, k_consecutive=1)
+    d = {x.t: x for x in ds2}
+    assert any("NaN" in w for w in d[0.5].warnings)
+    assert "filling the window" in d[0.5].warnings[-1] or d[0.5].p_release is None
+    assert d[0.75].p_release is not None  # 5 good frames after the NaN one by 0.75 s
+
+
+def test_a_gap_shorter_than_the_timeout_but_with_drops_still_holds():
+    frames = [f for f in stream() if not 0.9 < f[0] < 1.05]
+    _, ds = _replay(always(0.99), frames, k_consecutive=2)
+    by_t = {d.t: d for d in ds}
+    assert any("dropped" in w for w in by_t[1.0].warnings + by_t[1.25].warnings)
+
+
+def test_minimum_wait_after_contact():
+    frames = stream(4.0, value=0.0)
+    for t, f in frames:
+        if t >= 1.0:
+            f[...] = 5.0 * LAYOUT.mask
+    cfg = dict(k_consecutive=1, min_wait_s=1.5, contact_level=10.0)
+    c, ds = _replay(always(0.99), frames, **cfg)
+    assert c.contact_s == pytest.approx(1.0)
+    first = next(d for d in ds if d.decision == "release")
+    assert first.t == 2.5
+    with pytest.raises(ValueError, match="contact_level"):
+        ControllerConfig(min_wait_s=1.0)
+    _, never = _replay(always(0.99), stream(4.0, value=0.0), **cfg)  # no contact: no release
+    assert all(d.decision == "hold" for d in never)
+
+
+def test_replay_decisions_are_deterministic():
+    model = FakeModel(lambda f: float(np.tanh(f.mean() / 10.0)), span=3)
+    rng = np.random.default_rng(0)
+    frames = [(t, f * rng.uniform(0, 3)) for t, f in stream()]
+    runs = []
+    for _ in range(2):
+        _, ds = _replay(model, frames)
+        runs.append([{k: v for k, v in d.to_dict().items() if k != "latency_ms"} for d in ds])
+    assert runs[0] == runs[1] and len(runs[0]) == 12
+
+
+def test_realtime_loop_holds_without_frames_and_stops():
+    c = ReleaseController(always(0.99), ControllerConfig(period_s=0.02, k_consecutive=1))
+    out, stop = [], threading.Event()
+    th = threading.Thread(target=run_realtime, args=(c, out.append), kwargs={"stop": stop})
+    th.start()
+    threading.Event().wait(0.15)
+    stop.set()
+    th.join(2)
+    assert not th.is_alive() and len(out) >= 3
+    assert all(d["decision"] == "hold" and d["warnings"] == ["no frame yet"] for d in out)
+
+
+def test_config_rejects_nonsense():
+    for bad in (
+        {"period_s": 0},
+        {"timeout_s": -1},
+        {"max_value": 0},
+        {"max_gap_frames": float("nan")},
+    ):
+        with pytest.raises(ValueError):
+            ControllerConfig(**bad)
+
+
+def test_recording_frames_times():
+    x = np.zeros((4, 2, 2))
+    assert [t for t, _ in recording_frames(x, 2.0)] == [0.0, 0.5, 1.0, 1.5]

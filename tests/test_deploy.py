@@ -1,0 +1,327 @@
+"""Export -> verified load -> the same probabilities, for every model kind and format."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from conftest import make_labelled_dataset, small_layout
+from omegaconf import OmegaConf
+
+from gripnet.data.index import DatasetIndex
+from gripnet.deploy import load_classifier
+from gripnet.deploy.export import export_model
+from gripnet.errors import ExportError, ModelLoadError
+from gripnet.models.classifier import window_frames
+from gripnet.sensors import layout_from_mask
+
+CONF = Path(__file__).resolve().parent.parent / "conf"
+TRAINER = {"accelerator": "cpu", "devices": 1, "deterministic": True, "num_threads": 1}
+
+# name -> (params override, window, optim override): small and quick, every kind represented
+MODELS = {
+    "svm": ({}, None, None),
+    "random_forest": ({"n_estimators": 10}, None, None),
+    "cnn": ({"channels": [4, 8], "hidden": 8}, None, {"max_epochs": 2}),
+    "gru": ({"hidden": 8, "embed_dim": 8}, {"k": 3, "stride": 2}, {"max_epochs": 2}),
+}
+
+
+@pytest.fixture(scope="module")
+def deploy_dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("deploy") / "ds"
+    make_labelled_dataset(root, objects=("hammer_10oz",), locations=(0, 1), seconds=3.0)
+    return root
+
+
+def make_run(folder: Path, dataset: Path, name: str) -> Path:
+    """A run folder as gripnet-train leaves it (resolved config + metrics), without fitting."""
+    params, window, optim = MODELS[name]
+    model = OmegaConf.to_container(OmegaConf.load(CONF / "model" / f"{name}.yaml"))
+    model["params"].update(params)
+    if window:
+        model["window"] = window
+    if optim:
+        model["optim"].update(optim)
+    cfg = {
+        "seed": 0,
+        "model": model,
+        "data": {"path": str(dataset), "time_subsample": 2, "val_fraction": 0.25},
+        "trainer": {**TRAINER, "progress_bar": False},
+        "eval": {
+            "max_early_release": 0.01,
+            "policy": {"period_s": 0.25, "k_consecutive": 2, "min_wait_s": 0.0},
+        },
+    }
+    folder.mkdir(parents=True)
+    (folder / "config.yaml").write_text(yaml.safe_dump(cfg))
+    metrics = {"model": name, "split": "location", "split_hash": "f" * 64, "aggregate": {}}
+    (folder / "metrics.json").write_text(json.dumps(metrics))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def exports(deploy_dataset, tmp_path_factory):
+    base = tmp_path_factory.mktemp("exports")
+    out = {}
+    for name in MODELS:
+        run = make_run(base / f"run_{name}", deploy_dataset, name)
+        out[name] = export_model(run, base / f"model_{name}", trainer=dict(TRAINER))
+    return out
+
+
+def _histories(index, span, n=40):
+    rec = 0
+    frames = np.linspace(0, index.recordings[rec].n_frames - 1, n).astype(int)
+    return window_frames(index, rec, frames, span, 1)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_every_format_gives_the_in_memory_probabilities(exports, deploy_dataset, name):
+    exp = exports[name]
+    index = DatasetIndex.from_folder(deploy_dataset)
+    m = exp.manifest
+    span, stride = m["window"]["span"], m["window"]["stride"]
+    x = _histories(index, span)
+    ref = exp.classifier.predict_proba(x[:, ::stride])
+    formats = {"sklearn": {"joblib"}, "torch": {"torchscript", "torch.export"}}[m["model"]["kind"]]
+    assert set(m["files"]) == formats
+    for fmt in formats:
+        model = load_classifier(
+            exp.folder, layout=index.layout, window=(m["window"]["k"], stride), format=fmt
+        )
+        got = model.predict_proba(x)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-6, err_msg=fmt)
+        one = model.predict_proba(x[3])  # one window: a float
+        assert isinstance(one, float) and abs(one - float(ref[3])) <= 1e-6
+        assert model.decide(x[3]) == (one >= model.threshold)
+        np.testing.assert_array_equal(model.decide(x), got >= model.threshold)
+
+
+def test_manifest_records_what_a_deployment_needs(exports, deploy_dataset):
+    m = exports["svm"].manifest
+    index = DatasetIndex.from_folder(deploy_dataset)
+    assert m["format"] == "gripnet-model/1" and m["class_names"] == ["hold", "release"]
+    assert m["layout"]["mask_sha256"] == index.layout.mask_hash
+    assert m["layout"]["shape"] == list(index.layout.shape) and m["layout"]["units"] == "psi"
+    assert m["window"] == {"k": 1, "stride": 1, "span": 1}
+    assert 0 <= m["threshold"] and m["threshold_rule"]["max_early_release"] == 0.01
+    assert m["training_data"]["index_hash"] == index.hash
+    assert len(m["training_data"]["frames_sha256"]) == 64
+    assert m["split_hash"] == "f" * 64
+    assert {"numpy", "scikit-learn", "torch", "gripnet", "python"} <= set(m["versions"])
+    assert m["model"]["compiled_svm"] is True and m["created"].endswith("+00:00")
+    assert m["validation"]["recordings"]  # a held-back part chose the threshold
+    assert exports["gru"].manifest["window"] == {"k": 3, "stride": 2, "span": 5}
+
+
+@pytest.mark.parametrize(
+    ("name", "fmt", "loader"),
+    [
+        ("svm", "joblib", "joblib.load"),
+        ("cnn", "torchscript", "torch.jit.load"),
+        ("cnn", "torch.export", "torch.export.load"),
+    ],
+)
+def test_a_flipped_byte_is_refused_before_deserialising(
+    exports, tmp_path, monkeypatch, name, fmt, loader
+):
+    folder = tmp_path / "m"
+    shutil.copytree(exports[name].folder, folder)
+    file = folder / exports[name].manifest["files"][fmt]["file"]
+    data = bytearray(file.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    file.write_bytes(bytes(data))
+    calls = []
+    mod, attr = loader.rsplit(".", 1)
+    import importlib
+
+    monkeypatch.setattr(importlib.import_module(mod), attr, lambda *a, **k: calls.append(a))
+    with pytest.raises(ModelLoadError, match="SHA-256 .* does not match"):
+        load_classifier(folder, format=fmt)
+    assert calls == []  # never deserialised
+
+
+def test_wrong_layout_window_versions_and_missing_files_are_refused(exports, tmp_path):
+    folder = exports["svm"].folder
+    other_mask = np.ones((6, 5), dtype=bool)
+    for bad, what in [
+        (layout_from_mask(other_mask, fps=20.0), "mask"),
+        (small_layout(fps=100.0), "fps"),
+        (small_layout(fps=20.0, units="kPa"), "units"),
+        (layout_from_mask(np.ones((7, 5), bool), fps=20.0), "grid"),
+    ]:
+        with pytest.raises(ModelLoadError, match=what):
+            load_classifier(folder, layout=bad)
+    load_classifier(folder, layout=small_layout(fps=20.0))  # the right one loads
+    with pytest.raises(ModelLoadError, match="window k=3"):
+        load_classifier(folder, window=(3, 1))
+    with pytest.raises(ModelLoadError, match="no 'torchscript' file"):
+        load_classifier(folder, format="torchscript")
+    copy = tmp_path / "v"
+    shutil.copytree(folder, copy)
+    m = json.loads((copy / "manifest.json").read_text())
+    m["versions"]["scikit-learn"] = "0.20.3"
+    (copy / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ModelLoadError, match="scikit-learn: written by 0.20.3"):
+        load_classifier(copy)
+    with pytest.warns(UserWarning, match="scikit-learn"):
+        load_classifier(copy, allow_version_mismatch=True)
+    (copy / "model.joblib").unlink()
+    with pytest.raises(ModelLoadError, match="missing"):
+        load_classifier(copy, allow_version_mismatch=True)
+    with pytest.raises(ModelLoadError, match="not found"):
+        load_classifier(tmp_path / "nothing")
+    (copy / "manifest.json").write_text("{not json")
+    with pytest.raises(ModelLoadError, match="not valid JSON"):
+        load_classifier(copy)
+    (copy / "manifest.json").write_text(json.dumps({"format": "gripnet-model/1"}))
+    with pytest.raises(ModelLoadError, match="missing field"):
+        load_classifier(copy)
+
+
+def test_a_failed_export_leaves_the_earlier_one_loadable(
+    exports, deploy_dataset, tmp_path, monkeypatch
+):
+    out = tmp_path / "models"
+    shutil.copytree(exports["svm"].folder, out)
+    before = (out / "manifest.json").read_bytes()
+    run = make_run(tmp_path / "run", deploy_dataset, "svm")
+    import gripnet.deploy.export as ex
+
+    def broken(*a, **k):
+        raise ExportError("the exported model's probabilities differ (injected)")
+
+    monkeypatch.setattr(ex, "_verify", broken)
+    with pytest.raises(ExportError, match="injected"):
+        export_model(run, out, trainer=dict(TRAINER))
+    assert (out / "manifest.json").read_bytes() == before
+    load_classifier(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["models", "run"]  # no temp folder left
+
+
+def test_worker_scope_and_source_errors(deploy_dataset, tmp_path):
+    run = make_run(tmp_path / "run", deploy_dataset, "random_forest")
+    exp = export_model(run, tmp_path / "u2", worker="u2", trainer=dict(TRAINER))
+    index = DatasetIndex.from_folder(deploy_dataset)
+    n_u2 = sum(str(u) == "u2" for u in index.column("user"))
+    assert exp.manifest["training_data"]["worker"] == "u2"
+    assert exp.manifest["training_data"]["n_recordings"] == n_u2
+    assert load_classifier(exp.folder).worker == "u2"
+    with pytest.raises(ExportError, match="no recording of worker 'u9'; workers: u1, u2"):
+        export_model(run, tmp_path / "u9", worker="u9")
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "winner.json").write_text(
+        json.dumps(
+            {"winner": None, "reason": "no model's test early-release rate is within the cap"}
+        )
+    )
+    with pytest.raises(ExportError, match="names no winner .*within the cap"):
+        export_model(sweep, tmp_path / "w")
+    (sweep / "winner.json").unlink()
+    shutil.copytree(run, sweep / "0_svm")
+    with pytest.raises(ExportError, match="gripnet report"):
+        export_model(sweep, tmp_path / "w")
+    with pytest.raises(ExportError, match="not a folder"):
+        export_model(tmp_path / "nope", tmp_path / "w")
+
+
+def test_export_follows_winner_json(exports, deploy_dataset, tmp_path):
+    run = make_run(tmp_path / "sweep" / "3_svm_location", deploy_dataset, "svm")
+    (tmp_path / "sweep" / "winner.json").write_text(
+        json.dumps(
+            {
+                "winner": {"model": "svm", "run_dir": str(run), "accuracy": 0.9},
+                "rule": "r",
+            }
+        )
+    )
+    exp = export_model(tmp_path / "sweep", tmp_path / "out", trainer=dict(TRAINER))
+    assert exp.manifest["selection"]["run_dir"] == str(run.resolve())
+    assert exp.manifest["selection"]["winner"]["accuracy"] == 0.9
+
+
+# -- the exported model in the controller: CLI replay and virtual trials -----------------------
+
+
+@pytest.fixture(scope="module")
+def synthetic_export(tmp_path_factory):
+    """An SVM exported from a 4-recording slice of the tiny synthetic preset."""
+    from dataclasses import replace
+
+    from gripnet.labeling.labeler import label_dataset
+    from gripnet.synth.generate import generate_dataset
+    from gripnet.synth.presets import tiny_preset
+
+    base = tmp_path_factory.mktemp("synthetic_export")
+    tiny = tiny_preset()
+    preset = replace(tiny, recordings=tiny.recordings[::4])
+    generate_dataset(preset, base / "ds", seed=3, progress=False)
+    label_dataset(base / "ds")
+    run = make_run(base / "run", base / "ds", "svm")
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg["data"]["time_subsample"] = 10
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    return export_model(run, base / "model", trainer=dict(TRAINER)), base / "ds"
+
+
+def test_cli_control_replays_a_recording_as_json_lines(synthetic_export, tmp_path):
+    exp, ds = synthetic_export
+    rec = sorted(p for p in ds.iterdir() if (p / "meta.json").is_file())[0]
+    sink = tmp_path / "decisions.jsonl"
+    cmd = [
+        sys.executable,
+        "-m",
+        "gripnet",
+        "control",
+        "--model",
+        str(exp.folder),
+        "--source",
+        f"replay:{rec}",
+        "--speed",
+        "max",
+        "--sink",
+        str(sink),
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    lines = [json.loads(x) for x in sink.read_text().splitlines()]
+    assert len(lines) == 120  # 30 s at one decision per 0.25 s
+    assert {"t", "decision", "p_release", "latency_ms", "warnings"} <= set(lines[0])
+    assert lines[0]["t"] == 0.0 and lines[1]["t"] == 0.25
+    assert all(x["decision"] in ("hold", "release") for x in lines)
+    released = [x for x in lines if x["decision"] == "release"]
+    assert released == lines[len(lines) - len(released) :]  # latched: hold..., release...
+    bad = subprocess.run(cmd[:-4] + ["--source", "camera:0"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "expected replay:PATH" in bad.stderr
+
+
+def test_simulate_reports_rates_and_reaction_times(synthetic_export):
+    from gripnet.control.simulate import simulate
+
+    exp, _ = synthetic_export
+    model = load_classifier(exp.folder)
+    a = simulate(model, 3, seed=1)
+    b = simulate(model, 3, seed=1)
+    assert [t["outcome"] for t in a["trials"]] == [t["outcome"] for t in b["trials"]]
+    assert sum(a["rates"].values()) == pytest.approx(1.0)
+    assert set(a["rates"]) == {"early", "success", "no_release"}
+    assert a["paper"]["success"] == 0.94 and a["synthetic"] is True
+    for t in a["trials"]:
+        assert (t["released_s"] is None) == (t["outcome"] == "no_release")
+        if t["outcome"] == "early":
+            assert t["released_s"] < t["true_release_s"] - a["tolerance_s"]
+
+
+def test_simulate_refuses_a_model_of_real_data(exports):
+    from gripnet.control.simulate import simulate
+    from gripnet.errors import GripnetError
+
+    with pytest.raises(GripnetError, match="not trained on a gripnet synthetic dataset"):
+        simulate(load_classifier(exports["svm"].folder), 2)
