@@ -171,11 +171,57 @@ def validate_meta(meta: Mapping[str, Any], source: str) -> None:
             raise RecordingError(
                 f"{source}: field 'events.{key}' must be a number of seconds or null, got {value!r}"
             )
+    columns = meta.get("columns")
+    if columns is not None:
+        _check_columns(columns, source)
     truth = meta.get("truth")
     if truth is not None:
         for key in TRUTH_KEYS:
             if not _is_finite_number(truth.get(key)):
                 raise RecordingError(f"{source}: field 'truth.{key}' must be a number of seconds")
+
+
+# Names an extra column may not take: the manifest's own columns and the split group names.
+RESERVED_COLUMNS = (
+    "id",
+    "user",
+    "object",
+    "mass_kg",
+    "location",
+    "gesture",
+    "orientation",
+    "hand_relation",
+    "n_frames",
+    "fps",
+    "path",
+    "recording",
+    "setting",
+    "frame",
+    "time_s",
+)
+
+
+def _check_columns(columns: Any, source: str) -> None:
+    """``columns``: extra manifest columns, name -> a short scalar value."""
+    if not isinstance(columns, Mapping):
+        raise RecordingError(f"{source}: field 'columns' must be an object of name: value")
+    for name, value in columns.items():
+        if not isinstance(name, str) or not name.isidentifier():
+            raise RecordingError(
+                f"{source}: field 'columns': {name!r} is not a plain name (letters, digits, _)"
+            )
+        if name in RESERVED_COLUMNS:
+            raise RecordingError(
+                f"{source}: field 'columns.{name}': {name!r} is a standard column; set it directly"
+            )
+        if isinstance(value, bool) or not isinstance(value, str | int | float) or str(value) == "":
+            raise RecordingError(
+                f"{source}: field 'columns.{name}' must be a non-empty string or number, got {value!r}"
+            )
+        if any(ch in str(value) for ch in ',\n\r"'):
+            raise RecordingError(
+                f"{source}: field 'columns.{name}' must not contain commas, quotes or line breaks"
+            )
 
 
 def _is_finite_number(value: Any) -> bool:

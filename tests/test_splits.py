@@ -150,8 +150,9 @@ def test_blocked_recordings_left_without_training_are_listed(labelled_index):
 
 @pytest.mark.parametrize("kind", SPLIT_KINDS)
 def test_same_inputs_same_hash_and_bytes(labelled_dataset, labelled_index, tmp_path, kind):
-    a = make_split(labelled_index, kind, seed=7, guard_s=0.1)
-    b = make_split(DatasetIndex.from_folder(labelled_dataset), kind, seed=7, guard_s=0.1)
+    extra = {"column": "object"} if kind == "group" else {}
+    a = make_split(labelled_index, kind, seed=7, guard_s=0.1, **extra)
+    b = make_split(DatasetIndex.from_folder(labelled_dataset), kind, seed=7, guard_s=0.1, **extra)
     assert a.hash == b.hash and len(a.hash) == 64
     pa, pb = save_split(a, tmp_path / "a.json"), save_split(b, tmp_path / "b.json")
     assert pa.read_bytes() == pb.read_bytes()
@@ -337,3 +338,78 @@ def test_cli_split(labelled_dataset, labelled_index, tmp_path, capsys):
     assert "replaced an unreadable split file" in capsys.readouterr().out
     assert cli(["split", str(tmp_path / "nope"), "--kind", "user", "--out", str(out)]) == 2
     assert "dataset folder does not exist" in capsys.readouterr().err
+
+
+# -- leave one value of any column out (extra manifest columns) --------------------------------
+
+
+def _with_sessions(root, sessions):
+    """A dataset whose recordings carry an extra ``session`` column (meta.json ``columns``)."""
+    import json
+
+    from gripnet.data.manifest import DatasetFolder
+
+    ds = make_labelled_dataset(root, users=("u1",), objects=("hammer_10oz",))
+    for row, session in zip(ds.rows, sessions, strict=False):
+        meta_path = ds.recording_dir(row) / "meta.json"
+        meta = json.loads(meta_path.read_text())
+        if session is not None:
+            meta["columns"] = {"session": session}
+        meta_path.write_text(json.dumps(meta))
+    return DatasetFolder.rebuild(root)
+
+
+def test_group_split_leaves_one_value_of_an_extra_column_out(tmp_path):
+    ds = _with_sessions(tmp_path / "ds", ["s1", "s2", "s3"] * 2)
+    assert "session" in ds.manifest_path.read_text().splitlines()[0].split(",")
+    index = DatasetIndex.from_folder(ds.root)
+    assert index.extra_columns == ("session",)
+    split = make_split(index, "group", column="session")
+    assert [f.held_out for f in split.folds] == ["s1", "s2", "s3"]
+    for f in split.folds:
+        held = {index[i].column("session") for i in f.test}
+        assert held == {f.held_out} and f.held_out not in {
+            index[i].column("session") for i in f.train
+        }
+    with pytest.raises(SplitError, match="only one object"):  # one object: nothing to hold out
+        make_split(index, "group", column="object")
+    by_location = make_split(index, "group", column="session", within=["location"])
+    assert all("location=" in f.name for f in by_location.folds)
+    assert split.hash != make_split(index, "group", column="location").hash
+
+
+def test_group_split_errors_name_the_column(tmp_path, labelled_index):
+    with pytest.raises(SplitError, match="needs a column .*columns of this dataset: user"):
+        make_split(labelled_index, "group")
+    with pytest.raises(SplitError, match="'session' is not a column"):
+        make_split(labelled_index, "group", column="session")
+    with pytest.raises(SplitError, match="column applies to the 'group' kind only"):
+        make_split(labelled_index, "location", column="object")
+    ds = _with_sessions(tmp_path / "ds", ["s1", None, "s2"])
+    with pytest.raises(SplitError, match="empty for .* recording"):
+        make_split(DatasetIndex.from_folder(ds.root), "group", column="session")
+
+
+def test_extra_columns_are_validated_in_meta(tmp_path):
+    import json
+
+    from gripnet.data.manifest import DatasetFolder
+    from gripnet.errors import RecordingError
+    from gripnet.recording import load_recording
+
+    ds = make_labelled_dataset(tmp_path / "ds", users=("u1",), objects=("hammer_10oz",))
+    folder = ds.recording_dir(ds.rows[0])
+    meta = json.loads((folder / "meta.json").read_text())
+    for bad, msg in [
+        ({"user": "x"}, "standard column"),
+        ({"two words": "x"}, "not a plain name"),
+        ({"site": ""}, "non-empty"),
+        ({"site": "a,b"}, "commas"),
+        (["site"], "must be an object"),
+    ]:
+        (folder / "meta.json").write_text(json.dumps({**meta, "columns": bad}))
+        with pytest.raises(RecordingError, match=msg):
+            load_recording(folder)
+    (folder / "meta.json").write_text(json.dumps({**meta, "columns": {"site": "north", "day": 3}}))
+    row = DatasetFolder(ds.root).refresh_row(ds.rows[0].id)
+    assert row.extra == (("day", "3"), ("site", "north"))

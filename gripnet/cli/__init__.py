@@ -20,6 +20,8 @@ COMMAND_MODULES = (
     "gripnet.cli.label",
     "gripnet.cli.profile",
     "gripnet.cli.split",
+    "gripnet.cli.importing",
+    "gripnet.cli.dataset",
     "gripnet.cli.report",
     "gripnet.cli.export",
     "gripnet.cli.control",

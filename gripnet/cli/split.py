@@ -12,15 +12,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-KINDS = ("known", "known_blocked", "location", "gesture", "user", "object")
-
 DESCRIPTION = """\
 Compute a split once from the dataset's manifest, labels and a seed, and save it (default
 DATASET/splits/KIND.json) with a content hash that every result trained on it records.
 Kinds: known (stratified random frames within each recording, k folds: the paper's
 protocol), known_blocked (contiguous time blocks per recording with a guard gap), location
 (leave one grip location out within each user x object x gesture setting), gesture (leave one
-gesture setting out within each user), user, object (leave one out over the dataset).
+gesture setting out within each user), user, object (leave one out over the dataset), group
+(leave one value of --column out: any manifest column, extra ones such as session included).
 Groups too small to split are listed, not dropped.
 """
 
@@ -42,7 +41,9 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("dataset", type=Path, metavar="DATASET", help="labelled dataset folder")
-    p.add_argument("--kind", required=True, choices=KINDS, help="what is held out")
+    from gripnet.data.splits import SPLIT_KINDS
+
+    p.add_argument("--kind", required=True, choices=SPLIT_KINDS, help="what is held out")
     p.add_argument("--seed", type=int, default=0, help="seed for the known split (default 0)")
     p.add_argument("--folds", type=int, default=5, metavar="K", help="folds of known kinds")
     p.add_argument(
@@ -65,6 +66,9 @@ def register(subparsers: Any) -> None:
         default=None,
         metavar="COL",
         help="leave-one-out kinds: group columns to hold out within (default: the paper's)",
+    )
+    p.add_argument(
+        "--column", default=None, metavar="COL", help="group kind: the column to hold out"
     )
     p.add_argument(
         "--out", type=Path, default=None, help="split file (default DATASET/splits/KIND.json)"
@@ -93,8 +97,10 @@ def run(args: argparse.Namespace) -> int:
         guard_s=DEFAULT_GUARD_S if args.guard_s is None else args.guard_s,
         window=args.window,
         within=args.within,
+        column=args.column,
     )
-    out = args.out if args.out is not None else args.dataset / "splits" / f"{args.kind}.json"
+    name = args.kind if args.column is None else f"{args.kind}-{args.column}"
+    out = args.out if args.out is not None else args.dataset / "splits" / f"{name}.json"
     note = ""
     if out.is_file():
         # A split of this very dataset with other parameters is kept unless --force: results

@@ -262,14 +262,21 @@ class IndexedRecording:
         return int(np.count_nonzero(self.labels >= 0))
 
     def column(self, name: str) -> str | int:
-        """The value of one of :data:`RECORDING_COLUMNS` for this recording."""
+        """The value of one of :data:`RECORDING_COLUMNS`, or of an extra manifest column."""
         if name == "recording":
             return self.row.id
         if name == "setting":
             return self.row.setting
         if name in RECORDING_COLUMNS:
             return getattr(self.row, name)
-        raise DatasetError(f"unknown group column {name!r}; expected one of {RECORDING_COLUMNS}")
+        value = self.row.value(name)
+        if value is None:
+            extra = ", ".join(c for c, _ in self.row.extra) or "none"
+            raise DatasetError(
+                f"recording {self.row.id!r} has no column {name!r}; standard columns: "
+                f"{', '.join(RECORDING_COLUMNS)}; its extra columns: {extra}"
+            )
+        return value
 
 
 def _check_labels(labels: np.ndarray, n_frames: int, source: str) -> np.ndarray:
@@ -434,11 +441,21 @@ class DatasetIndex:
             self._label_table = (flat, starts)
         return self._label_table
 
+    @property
+    def extra_columns(self) -> tuple[str, ...]:
+        """Manifest columns beyond the standard ones that some recording has."""
+        return tuple(sorted({c for r in self.recordings for c, _ in r.row.extra}))
+
     def column(self, name: str) -> np.ndarray:
         """One value per recording (in :attr:`recordings` order) of a group column."""
-        if name not in RECORDING_COLUMNS:
+        if name not in RECORDING_COLUMNS and name not in self.extra_columns:
             raise DatasetError(
                 f"unknown group column {name!r}; expected one of {', '.join(RECORDING_COLUMNS)}"
+                + (
+                    f" or the extra columns {', '.join(self.extra_columns)}"
+                    if self.extra_columns
+                    else ""
+                )
             )
         values = [r.column(name) for r in self.recordings]
         if name == "location":
@@ -470,6 +487,8 @@ class DatasetIndex:
                     "id": r.id,
                     "n_frames": r.n_frames,
                     **{c: r.column(c) for c in RECORDING_COLUMNS if c != "recording"},
+                    # only when present, so datasets without extra columns keep their hashes
+                    **({"columns": dict(r.row.extra)} if r.row.extra else {}),
                     "labels_sha256": hashlib.sha256(r.labels.tobytes()).hexdigest(),
                 }
                 for r in self.recordings

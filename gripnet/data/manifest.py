@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+import shutil
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -43,6 +44,13 @@ class ManifestRow:
     n_frames: int
     fps: float
     path: str  # relative to the dataset folder
+    # Columns beyond the standard ones (meta.json's ``columns``: session, site, glove, ...),
+    # sorted by name; any of them can group a split (``split=group split.column=NAME``).
+    extra: tuple[tuple[str, str], ...] = ()
+
+    def value(self, column: str) -> str | None:
+        """An extra column's value, ``None`` when this recording has none."""
+        return dict(self.extra).get(column)
 
     @property
     def setting(self) -> str:
@@ -68,13 +76,16 @@ class ManifestRow:
             n_frames=int(meta["n_frames"]),
             fps=float(meta["fps"]),
             path=path,
+            extra=tuple(sorted((str(k), str(v)) for k, v in (meta.get("columns") or {}).items())),
         )
 
 
 _CONVERT = {f.name: f.type for f in fields(ManifestRow)}
 
 
-def _parse_row(raw: dict[str, str], line: int, source: str) -> ManifestRow:
+def _parse_row(
+    raw: dict[str, str], line: int, source: str, extra_cols: tuple[str, ...] = ()
+) -> ManifestRow:
     values: dict[str, Any] = {}
     for col in MANIFEST_COLUMNS:
         text = (raw.get(col) or "").strip()
@@ -87,7 +98,8 @@ def _parse_row(raw: dict[str, str], line: int, source: str) -> ManifestRow:
             raise DatasetError(
                 f"{source} line {line}: column {col!r} must be {kind}, got {text!r}"
             ) from None
-    return ManifestRow(**values)
+    extra = tuple((c, (raw.get(c) or "").strip()) for c in extra_cols)
+    return ManifestRow(**values, extra=tuple((c, v) for c, v in extra if v))
 
 
 class DatasetFolder:
@@ -160,9 +172,10 @@ class DatasetFolder:
                 raise DatasetError(f"{source} line 1: missing column(s) {', '.join(missing)}")
             rows: list[ManifestRow] = []
             seen: dict[str, int] = {}
+            extra_cols = tuple(sorted(c for c in header if c not in MANIFEST_COLUMNS and c))
             for raw in reader:
                 line = reader.line_num
-                row = _parse_row(raw, line, source)
+                row = _parse_row(raw, line, source, extra_cols)
                 if row.id in seen:
                     raise DatasetError(
                         f"{source} line {line}: id {row.id!r} already used on line {seen[row.id]}"
@@ -177,11 +190,15 @@ class DatasetFolder:
 
     def _write_manifest(self, rows: list[ManifestRow]) -> None:
         rows = sorted(rows, key=lambda r: r.id)
+        extra_cols = sorted({c for r in rows for c, _ in r.extra})
         buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=MANIFEST_COLUMNS, lineterminator="\n")
+        writer = csv.DictWriter(
+            buf, fieldnames=[*MANIFEST_COLUMNS, *extra_cols], lineterminator="\n"
+        )
         writer.writeheader()
         for r in rows:
-            writer.writerow(asdict(r))
+            d = asdict(r)
+            writer.writerow({**{c: d[c] for c in MANIFEST_COLUMNS}, **dict(r.extra)})
         write_text_atomic(self.manifest_path, buf.getvalue())
         self._rows = rows
 
@@ -196,6 +213,12 @@ class DatasetFolder:
         row = ManifestRow.from_meta(rec_id, recording.full_meta(), folder.name)
         self._write_manifest([*existing, row])
         return row
+
+    def remove(self, rec_id: str) -> None:
+        """Drop ``rec_id`` from the manifest (atomically), then delete its folder."""
+        row = self.row(rec_id)
+        self._write_manifest([r for r in self.rows if r.id != rec_id])
+        shutil.rmtree(self.recording_dir(row), ignore_errors=True)
 
     def refresh_row(self, rec_id: str) -> ManifestRow:
         """Re-read one recording's meta.json into its manifest row (after an edit)."""

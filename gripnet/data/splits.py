@@ -59,7 +59,9 @@ LEAVE_ONE_OUT: dict[str, tuple[str, tuple[str, ...]]] = {
     "user": ("user", ()),
     "object": ("object", ()),
 }
-SPLIT_KINDS = (*FRAME_KINDS, *LEAVE_ONE_OUT)
+# ``group``: leave one value of any manifest column out (``column=``: object, session, ...).
+GROUP_KIND = "group"
+SPLIT_KINDS = (*FRAME_KINDS, *LEAVE_ONE_OUT, GROUP_KIND)
 GROUP_COLUMNS = tuple(c for c in RECORDING_COLUMNS if c != "recording")
 
 # Fold codes in a recording's ``codes`` string; ``-`` marks a frame in no fold (label -1).
@@ -398,8 +400,12 @@ def make_split(
     guard_s: float = DEFAULT_GUARD_S,
     window: Any = None,
     within: Sequence[str] | None = None,
+    column: str | None = None,
 ) -> Split:
     """Compute a split of ``index``.
+
+    ``column`` names the held-out column of the ``group`` kind: a standard group column or
+    any extra manifest column (every recording must have a value).
 
     ``n_folds`` applies to the frame-level kinds, ``guard_s`` and ``window`` (``k`` or
     ``{k, stride}``: the guard is at least that window's span) to ``known_blocked``, ``within``
@@ -416,6 +422,8 @@ def make_split(
         "mask_sha256": index.layout.mask_hash,
         "fps": index.fps,
     }
+    if column is not None and kind != GROUP_KIND:
+        raise SplitError(f"column applies to the {GROUP_KIND!r} kind only, not to {kind!r}")
     if kind in FRAME_KINDS:
         if within:
             raise SplitError(
@@ -446,13 +454,35 @@ def make_split(
             }
             folds, skipped, recs = _blocked(index, n_folds, guard)
     else:
-        held, default_within = LEAVE_ONE_OUT[kind]
+        known = (*GROUP_COLUMNS, *index.extra_columns)
+        if kind == GROUP_KIND:
+            if not column:
+                raise SplitError(
+                    f"the {GROUP_KIND!r} split needs a column (split.column=NAME); columns of "
+                    f"this dataset: {', '.join(known)}"
+                )
+            if column not in known:
+                raise SplitError(
+                    f"split column {column!r} is not a column of {index.root}; expected one of "
+                    f"{', '.join(known)}"
+                )
+            lacking = [
+                r.id for r in index if column not in GROUP_COLUMNS and r.row.value(column) is None
+            ]
+            if lacking:
+                raise SplitError(
+                    f"split column {column!r} is empty for {len(lacking)} recording(s) of "
+                    f"{index.root} (e.g. {lacking[0]!r}); give every recording a value"
+                )
+            held, default_within = column, ()
+        else:
+            held, default_within = LEAVE_ONE_OUT[kind]
         cols = tuple(default_within if within is None else within)
         for c in cols:
-            if c not in GROUP_COLUMNS:
+            if c not in known:
                 raise SplitError(
                     f"within column {c!r} is not a group column; expected some of "
-                    f"{', '.join(GROUP_COLUMNS)}"
+                    f"{', '.join(known)}"
                 )
             if c == held:
                 raise SplitError(f"within must not contain the held-out column {held!r}")
@@ -648,7 +678,17 @@ def check_dataset(split: Split, index: DatasetIndex, source: str = "split") -> N
         )
 
 
-SPLIT_CONFIG_KEYS = ("kind", "seed", "n_folds", "guard_s", "window", "within", "fold", "path")
+SPLIT_CONFIG_KEYS = (
+    "kind",
+    "seed",
+    "n_folds",
+    "guard_s",
+    "window",
+    "within",
+    "column",
+    "fold",
+    "path",
+)
 
 
 def split_params(config: Mapping[str, Any]) -> dict[str, Any]:
@@ -661,7 +701,7 @@ def split_params(config: Mapping[str, Any]) -> dict[str, Any]:
     if "kind" not in config:
         raise SplitError("split config needs a 'kind'")
     out: dict[str, Any] = {"kind": config["kind"]}
-    for key in ("seed", "n_folds", "guard_s", "window", "within"):
+    for key in ("seed", "n_folds", "guard_s", "window", "within", "column"):
         if config.get(key) is not None:
             value = config[key]
             if key == "within":

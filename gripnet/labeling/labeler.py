@@ -103,7 +103,12 @@ def label_recording(folder: str | Path, config: LabelConfig | None = None) -> La
                 f"{name}: command at {command_s} s lies outside the recording (0..{rec.duration_s:.2f} s)"
             )
         release_s = cfg.rule.release_s(command_s)
-    start, _, stop = keep_frames(release_s, rec.n_frames, fps, cfg.rule, name)
+    if source == "labels":
+        # labels.npy is authoritative: the kept span is wherever it labels, whatever its length
+        kept = np.flatnonzero(rec.labels >= 0)
+        start, stop = int(kept[0]), int(kept[-1]) + 1
+    else:
+        start, _, stop = keep_frames(release_s, rec.n_frames, fps, cfg.rule, name)
     contact_s = contact_onset(pressure_sum(rec.frames, rec.layout), fps, cfg.contact)
     events = {
         "contact_s": contact_s,

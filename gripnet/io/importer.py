@@ -1,0 +1,248 @@
+"""Bringing outside recordings into a dataset: metadata from ``KEY=VALUE`` pairs, audio
+alignment, duplicate detection, one atomic add.
+
+Every importer (Tekscan movie, arrays, rosbag2) ends in :func:`import_recording`, so all of
+them check the same things: the metadata a recording needs (``user``, ``object``, ``mass_kg``
+-- looked up for Table 1 objects --, ``location``, ``gesture``, ``orientation``,
+``hand_relation``), an audio track at least as long as the frames once aligned, and frames
+that are not already in the dataset. Keys beyond the standard ones become the recording's
+extra manifest columns (``session=2`` -> a ``session`` column), usable as split groups.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS
+from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder, ManifestRow
+from gripnet.errors import DatasetError, RecordingError
+from gripnet.recording import FRAMES_FILE, Recording, compact_frames
+from gripnet.sensors import SensorLayout
+
+log = logging.getLogger(__name__)
+
+STANDARD_KEYS = ("user", "object", "mass_kg", "location", "gesture", "orientation", "hand_relation")
+_ALLOWED = {"gesture": GESTURES, "orientation": ORIENTATIONS, "hand_relation": HAND_RELATIONS}
+
+
+def parse_meta_pairs(pairs: Iterable[str]) -> dict[str, str]:
+    """``["user=u1", "session=2"]`` -> ``{"user": "u1", "session": "2"}`` (later pairs win)."""
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            raise RecordingError(f"--meta {pair!r}: expected KEY=VALUE")
+        out[key] = value
+    return out
+
+
+def build_meta(
+    pairs: Mapping[str, Any], *, source: str, extra: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """A recording's ``meta`` from user-given pairs; names what is missing or malformed."""
+    given = dict(pairs)
+    if "setting" in given:  # a Table 2 setting name fills gesture, orientation, hand_relation
+        from gripnet.catalog import GRIP_SETTINGS
+
+        by_name = {s.name: s for s in GRIP_SETTINGS}
+        s = by_name.get(str(given.pop("setting")))
+        if s is None:
+            raise RecordingError(f"{source}: --meta setting must be one of {', '.join(by_name)}")
+        given.setdefault("gesture", s.gesture)
+        given.setdefault("orientation", s.orientation)
+        given.setdefault("hand_relation", s.hand_relation)
+    obj = given.get("object")
+    if "mass_kg" not in given and obj in OBJECTS:
+        given["mass_kg"] = OBJECTS[obj].mass_kg
+    given.setdefault("location", 0)
+    missing = [k for k in STANDARD_KEYS if k not in given]
+    if missing:
+        hints = {
+            "user": "user=ID",
+            "object": "object=NAME",
+            "mass_kg": "mass_kg=KG (known objects: " + ", ".join(OBJECTS) + ")",
+            "gesture": "gesture=pinch|grasp (or setting=NAME)",
+            "orientation": "orientation=horizontal|vertical",
+            "hand_relation": "hand_relation=overhand|underhand|none",
+        }
+        raise RecordingError(
+            f"{source}: metadata missing; add --meta " + ", ".join(hints[k] for k in missing)
+        )
+    meta: dict[str, Any] = {}
+    for key in STANDARD_KEYS:
+        value = given.pop(key)
+        if key == "mass_kg":
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise RecordingError(f"{source}: mass_kg must be a number, got {value!r}") from None
+        elif key == "location":
+            try:
+                value = int(value)
+            except (TypeError, ValueError):
+                raise RecordingError(
+                    f"{source}: location must be a whole number, got {value!r}"
+                ) from None
+        elif key in _ALLOWED and value not in _ALLOWED[key]:
+            raise RecordingError(
+                f"{source}: {key} must be one of {'|'.join(_ALLOWED[key])}, got {value!r}"
+            )
+        meta[key] = value if key in ("mass_kg", "location") else str(value)
+    command = given.pop("command_s", None)
+    meta["events"] = {"contact_s": None, "command_s": None, "release_s": None}
+    if command is not None:
+        try:
+            meta["command_s"] = float(command)  # a manual command time (labelling honours it)
+        except ValueError:
+            raise RecordingError(f"{source}: command_s must be seconds, got {command!r}") from None
+    if given:
+        meta["columns"] = {k: _scalar(v) for k, v in sorted(given.items())}
+    if extra:
+        meta.update(extra)
+    return meta
+
+
+def _scalar(text: Any) -> Any:
+    if isinstance(text, str) and re.fullmatch(r"-?\d+", text):
+        return int(text)
+    return text
+
+
+def align_audio(
+    audio: np.ndarray, sample_rate: int, offset_s: float, duration_s: float, source: str
+) -> np.ndarray:
+    """Audio on the glove's clock: ``t_glove = t_audio + offset_s``.
+
+    A positive offset (audio started after the first frame) pads the start with silence, a
+    negative one drops the audio before the first frame. The aligned track must cover every
+    frame; it is cut at the last frame.
+    """
+    if audio.size == 0:
+        raise RecordingError(f"{source}: the audio is empty")
+    shift = int(round(offset_s * sample_rate))
+    if shift > 0:
+        audio = np.concatenate([np.zeros(shift, dtype=audio.dtype), audio])
+    elif shift < 0:
+        audio = audio[-shift:]
+    need = int(np.ceil(duration_s * sample_rate - 1e-9))
+    if audio.size < need:
+        have = audio.size / sample_rate
+        raise RecordingError(
+            f"{source}: the audio covers {have:.3f} s of the glove's {duration_s:.3f} s "
+            f"(offset {offset_s:+.3f} s); it must last at least as long as the frames"
+        )
+    return audio[:need].astype(np.float32)
+
+
+def frames_hash(frames: np.ndarray) -> str:
+    """Content hash of a movie as stored (compact dtype, shape): equal data, equal hash."""
+    arr = compact_frames(np.asarray(frames))
+    h = hashlib.sha256(f"{arr.dtype.str}{arr.shape}".encode())
+    h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()
+
+
+def existing_hashes(ds: DatasetFolder) -> dict[str, str]:
+    """``frames hash -> recording id`` for every recording of ``ds``."""
+    out = {}
+    for row in ds.rows:
+        frames = np.load(ds.recording_dir(row) / FRAMES_FILE, mmap_mode="r")
+        out[frames_hash(frames)] = row.id
+    return out
+
+
+def _open_dataset(root: Path) -> DatasetFolder:
+    if (root / MANIFEST_FILE).is_file():
+        return DatasetFolder(root)
+    if root.exists() and any(root.iterdir()):
+        raise DatasetError(f"{root}: not empty and no {MANIFEST_FILE}: not a dataset folder")
+    return DatasetFolder.create(root, exist_ok=True)
+
+
+def _default_id(meta: Mapping[str, Any], ds: DatasetFolder) -> str:
+    base = f"{meta['user']}-{meta['object']}-l{meta['location']}-{meta['orientation']}_{meta['gesture']}"
+    base = re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "recording"
+    taken = {r.id for r in ds.rows}
+    if base not in taken:
+        return base
+    n = 2
+    while f"{base}-{n}" in taken:
+        n += 1
+    return f"{base}-{n}"
+
+
+@dataclass(frozen=True)
+class Imported:
+    row: ManifestRow
+    folder: Path
+    label_note: str | None  # how it was labelled, or why it was not
+
+
+def import_recording(
+    dataset: str | Path,
+    frames: np.ndarray,
+    layout: SensorLayout,
+    meta: dict[str, Any],
+    *,
+    audio: np.ndarray | None = None,
+    sample_rate: int | None = None,
+    audio_offset_s: float = 0.0,
+    labels: np.ndarray | None = None,
+    rec_id: str | None = None,
+    source: str = "recording",
+    label: bool = True,
+) -> Imported:
+    """Add one recording to ``dataset`` (created if missing) and label it where possible.
+
+    Refused, with nothing written: metadata that does not validate, audio that does not cover
+    the frames, frames already in the dataset (same content hash). Labelling (audio, a
+    manual ``command_s`` or ``labels``) runs after the add; a recording that cannot be
+    labelled yet stays in the dataset unlabelled, and the note says why.
+    """
+    root = Path(dataset)
+    ds = _open_dataset(root)
+    meta = dict(meta)
+    if audio is not None:
+        if not sample_rate:
+            raise RecordingError(f"{source}: audio given without a sample rate")
+        duration = frames.shape[0] / float(layout.fps)
+        audio = align_audio(
+            np.asarray(audio, np.float32), int(sample_rate), audio_offset_s, duration, source
+        )
+        meta["audio_offset_s"] = float(audio_offset_s)
+    digest = frames_hash(frames)
+    dup = existing_hashes(ds).get(digest)
+    if dup is not None:
+        raise DatasetError(f"{source}: the same frames are already in {root} as {dup!r}")
+    rec = Recording(
+        frames=frames,
+        layout=layout,
+        meta=meta,
+        audio=audio,
+        sample_rate=int(sample_rate) if audio is not None else None,
+        labels=labels,
+    )
+    rid = rec_id or _default_id(meta, ds)
+    row = ds.add(rec, rid)
+    folder = ds.recording_dir(row)
+    note = None
+    if label:
+        from gripnet.errors import LabelingError
+        from gripnet.labeling.labeler import label_recording
+
+        try:
+            res = label_recording(folder)
+            release = res.events.get("release_s")
+            note = f"labelled from {res.command_source}: release at {release:.2f} s"
+        except (LabelingError, RecordingError) as exc:
+            note = f"not labelled yet ({exc}); fix and run `gripnet label {root}`"
+    return Imported(row, folder, note)

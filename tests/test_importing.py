@@ -1,0 +1,224 @@
+"""Arrays import, metadata, audio alignment, duplicates, dataset management, any-glove training."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.io
+
+from gripnet.cli import main
+from gripnet.data.index import DatasetIndex
+from gripnet.data.manifest import DatasetFolder
+from gripnet.errors import DatasetError, RecordingError
+from gripnet.io.arrays import default_mask, read_frames, read_labels
+from gripnet.io.importer import align_audio, build_meta, import_recording, parse_meta_pairs
+from gripnet.io.wav import write_wav
+from gripnet.sensors import layout_from_mask
+
+META = ["user=u4", "object=wood_board", "setting=vertical_grasp", "location=1"]
+
+
+def glove_movie(seed=0, n=140, fps=7.0, shape=(32, 32), n_sensels=548, release_at=70):
+    """A 7 Hz glove with 548 real sensels on a 32 x 32 grid; release frames press harder."""
+    rng = np.random.default_rng(seed)
+    mask = np.zeros(shape[0] * shape[1], bool)
+    mask[np.random.default_rng(99).choice(mask.size, n_sensels, replace=False)] = True
+    mask = mask.reshape(shape)
+    x = rng.gamma(2.0, 1.0, size=(n, *shape)).astype(np.float32)
+    x[release_at:] += 4.0
+    x *= mask
+    labels = np.full(n, -1, np.int8)
+    labels[release_at - 40 : release_at] = 0
+    labels[release_at : release_at + 40] = 1
+    return x, mask, labels
+
+
+def test_read_frames_npy_npz_mat(tmp_path):
+    x, mask, _ = glove_movie(n=10)
+    np.save(tmp_path / "a.npy", x)
+    np.savez(tmp_path / "one.npz", frames=x)
+    np.savez(tmp_path / "two.npz", frames=x, other=x[:2])
+    scipy.io.savemat(tmp_path / "m.mat", {"movie": x, "fps": 7.0})
+    for path, key in [
+        ("a.npy", None),
+        ("one.npz", None),
+        ("two.npz", "frames"),
+        ("m.mat", "movie"),
+    ]:
+        np.testing.assert_array_equal(read_frames(tmp_path / path, key), x)
+    with pytest.raises(RecordingError, match="holds 2 arrays .*--key"):
+        read_frames(tmp_path / "two.npz")
+    with pytest.raises(RecordingError, match="no variable 'x'; it holds fps, movie"):
+        read_frames(tmp_path / "m.mat", "x")
+    np.save(tmp_path / "flat.npy", x[0])
+    with pytest.raises(RecordingError, match=r"expected frames \[T, rows, cols\]"):
+        read_frames(tmp_path / "flat.npy")
+    (tmp_path / "x.txt").write_text("1 2 3")
+    with pytest.raises(RecordingError, match="unknown array file type"):
+        read_frames(tmp_path / "x.txt")
+    (tmp_path / "bad.npy").write_bytes(b"not numpy")
+    with pytest.raises(RecordingError, match="cannot read"):
+        read_frames(tmp_path / "bad.npy")
+    np.testing.assert_array_equal(default_mask(x), mask)
+    assert default_mask(np.zeros((3, 2, 2))).all()
+
+
+def test_labels_and_meta_are_checked(tmp_path):
+    np.save(tmp_path / "l.npy", np.array([0, 1, 2]))
+    with pytest.raises(RecordingError, match="0 \\(hold\\), 1 \\(release\\) or -1"):
+        read_labels(tmp_path / "l.npy", 3)
+    with pytest.raises(RecordingError, match="3 labels for 4 frames"):
+        read_labels(tmp_path / "l.npy", 4)
+    with pytest.raises(RecordingError, match="expected KEY=VALUE"):
+        parse_meta_pairs(["user"])
+    with pytest.raises(RecordingError, match="missing; add --meta user=ID, object=NAME"):
+        build_meta({}, source="x")
+    with pytest.raises(RecordingError, match="mass_kg=KG"):
+        build_meta({"user": "a", "object": "crate", "setting": "vertical_grasp"}, source="x")
+    with pytest.raises(RecordingError, match="gesture must be one of pinch|grasp"):
+        build_meta(
+            {
+                "user": "a",
+                "object": "wood_board",
+                "gesture": "fist",
+                "orientation": "vertical",
+                "hand_relation": "none",
+            },
+            source="x",
+        )
+    meta = build_meta(parse_meta_pairs([*META, "session=2", "site=north"]), source="x")
+    assert meta["mass_kg"] == pytest.approx(1.2, abs=2) and meta["gesture"] == "grasp"
+    assert meta["columns"] == {"session": 2, "site": "north"} and meta["location"] == 1
+
+
+def test_audio_alignment():
+    a = np.arange(10, dtype=np.float32)
+    np.testing.assert_array_equal(align_audio(a, 10, 0.2, 1.0, "x"), [0, 0, *range(8)])
+    np.testing.assert_array_equal(align_audio(a, 10, -0.3, 0.5, "x"), [3, 4, 5, 6, 7])
+    with pytest.raises(RecordingError, match="covers 0.800 s of the glove's 1.000 s"):
+        align_audio(a, 10, -0.2, 1.0, "x")
+    with pytest.raises(RecordingError, match="empty"):
+        align_audio(a[:0], 10, 0.0, 1.0, "x")
+
+
+def test_import_refuses_duplicates_and_keeps_the_dataset_clean(tmp_path):
+    x, mask, labels = glove_movie()
+    lay = layout_from_mask(mask, fps=7.0, name="glove_32x32")
+    meta = build_meta(parse_meta_pairs(META), source="x")
+    res = import_recording(tmp_path / "ds", x, lay, meta, labels=labels, rec_id="a")
+    assert res.label_note.startswith("labelled from labels")
+    with pytest.raises(DatasetError, match="same frames are already in .* as 'a'"):
+        import_recording(tmp_path / "ds", x, lay, meta, rec_id="b")
+    short = np.zeros(10, np.float32)
+    with pytest.raises(RecordingError, match="audio covers"):
+        import_recording(
+            tmp_path / "ds", x + 1, lay, meta, audio=short, sample_rate=100, rec_id="c"
+        )
+    assert [r.id for r in DatasetFolder(tmp_path / "ds").rows] == ["a"]
+    assert sorted(p.name for p in (tmp_path / "ds").iterdir()) == ["a", "manifest.csv"]
+
+
+def test_cli_arrays_import_with_audio_offset_and_dataset_commands(tmp_path, capsys):
+    x, mask, labels = glove_movie()
+    np.savez(tmp_path / "g.npz", frames=x)
+    np.save(tmp_path / "mask.npy", mask)
+    np.save(tmp_path / "labels.npy", labels)
+    write_wav(tmp_path / "a.wav", np.zeros(16000 * 25, np.float32), 16000)
+    ds = tmp_path / "ds"
+    args = [
+        "import",
+        "arrays",
+        str(tmp_path / "g.npz"),
+        "--fps",
+        "7",
+        "--mask",
+        str(tmp_path / "mask.npy"),
+        "--labels",
+        str(tmp_path / "labels.npy"),
+        "--audio",
+        str(tmp_path / "a.wav"),
+        "--audio-offset",
+        "0.5",
+        "--meta",
+        *META,
+        "session=1",
+        "--into",
+        str(ds),
+    ]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "140 frames at 7 Hz, 32x32 grid, 548 sensels" in out and "labelled from labels" in out
+    row = DatasetFolder(ds).rows[0]
+    meta = json.loads((ds / row.path / "meta.json").read_text())
+    assert meta["audio_offset_s"] == 0.5 and meta["columns"] == {"session": 1}
+    assert main(args) == 2  # the same frames again
+    assert "already in" in capsys.readouterr().err
+    assert main(["dataset", "list", str(ds)]) == 0
+    listing = capsys.readouterr().out
+    assert "session" in listing.splitlines()[0] and "u4" in listing and "yes" in listing
+    assert main(["dataset", "validate", str(ds)]) == 0
+    (ds / row.path / "frames.npy").write_bytes(b"broken")
+    assert main(["dataset", "validate", str(ds)]) == 1
+    assert row.id in capsys.readouterr().out
+    assert main(["dataset", "remove", str(ds), row.id]) == 0
+    assert DatasetFolder(ds).rows == [] and not (ds / row.path).exists()
+    assert main(["dataset", "remove", str(ds), "nope"]) == 2
+
+
+def test_dataset_add_copies_recordings_and_refuses_duplicates(tmp_path, capsys):
+    from conftest import make_labelled_dataset
+
+    src = make_labelled_dataset(
+        tmp_path / "src", users=("u1",), objects=("hammer_10oz",), locations=(0,)
+    )
+    folders = [src.recording_dir(r) for r in src.rows]
+    assert main(["dataset", "add", str(tmp_path / "dst"), *map(str, folders)]) == 0
+    assert len(DatasetFolder(tmp_path / "dst").rows) == len(folders)
+    assert main(["dataset", "add", str(tmp_path / "dst"), str(folders[0]), "--id", "again"]) == 2
+    assert "same frames are already" in capsys.readouterr().err
+
+
+def _import_gloves(ds, n_sessions=3):
+    """Recordings of the 32 x 32, 7 Hz glove in three sessions, labelled by labels.npy."""
+    for i in range(2 * n_sessions):
+        x, mask, labels = glove_movie(seed=i)
+        lay = layout_from_mask(mask, fps=7.0, name="glove_32x32")
+        pairs = [*META[:-1], f"location={i % 2}", f"session=s{i // 2}"]
+        import_recording(
+            ds,
+            x,
+            lay,
+            build_meta(parse_meta_pairs(pairs), source=str(i)),
+            labels=labels,
+            rec_id=f"r{i}",
+        )
+
+
+def test_an_arrays_import_with_labels_trains_through_the_group_split(tmp_path):
+    """A second glove (32 x 32, 548 sensels, 7 Hz) trains and evaluates with no code change."""
+    ds = tmp_path / "gloves"
+    _import_gloves(ds)
+    index = DatasetIndex.from_folder(ds)
+    assert index.layout.shape == (32, 32) and index.layout.n_sensels == 548
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "gripnet.train",
+        "model=svm",
+        "data=folder",
+        f"data.path={ds}",
+        "split=group",
+        "split.column=session",
+        "logger=none",
+        f"hydra.run.dir={out}",
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["split"] == "group" and len(metrics["folds"]) == 3
+    assert [f["held_out"] for f in metrics["folds"]] == ["s0", "s1", "s2"]
+    assert metrics["aggregate"]["accuracy"] > 0.9  # release frames press clearly harder
