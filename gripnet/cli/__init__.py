@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "gripnet.cli.export",
     "gripnet.cli.control",
     "gripnet.cli.simulate",
+    "gripnet.cli.worker",
     "gripnet.cli.info",
     "gripnet.cli.quickstart",
     "gripnet.cli.height",

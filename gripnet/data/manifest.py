@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.atomic import write_text_atomic
+from gripnet.catalog import GripSetting
 from gripnet.errors import DatasetError, RecordingError
 from gripnet.recording import Recording, load_recording, read_meta, save_recording
 
@@ -55,12 +56,7 @@ class ManifestRow:
     @property
     def setting(self) -> str:
         """The Table 2 gesture setting this recording was made in."""
-        parts = (
-            [self.orientation]
-            + ([self.hand_relation] if self.hand_relation != "none" else [])
-            + [self.gesture]
-        )
-        return "_".join(parts)
+        return GripSetting(self.orientation, self.hand_relation, self.gesture).name
 
     @classmethod
     def from_meta(cls, rec_id: str, meta: dict[str, Any], path: str) -> ManifestRow:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS
+from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS, GripSetting
 from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, RecordingError
 from gripnet.recording import FRAMES_FILE, Recording, compact_frames
@@ -169,7 +169,8 @@ def _open_dataset(root: Path) -> DatasetFolder:
 
 
 def _default_id(meta: Mapping[str, Any], ds: DatasetFolder) -> str:
-    base = f"{meta['user']}-{meta['object']}-l{meta['location']}-{meta['orientation']}_{meta['gesture']}"
+    setting = GripSetting(meta["orientation"], meta["hand_relation"], meta["gesture"]).name
+    base = f"{meta['user']}-{meta['object']}-l{meta['location']}-{setting}"
     base = re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "recording"
     taken = {r.id for r in ds.rows}
     if base not in taken:

@@ -1,0 +1,140 @@
+"""The worker registry: one folder per worker, versioned models, an atomic ``latest`` pointer.
+
+::
+
+    REGISTRY/NAME/worker.json        who, when enrolled
+    REGISTRY/NAME/dataset/           the worker's recordings (a gripnet dataset folder)
+    REGISTRY/NAME/runs/vN/           the validation runs that chose model vN
+    REGISTRY/NAME/models/vN/         exports (manifest.json + model files); never changed
+    REGISTRY/NAME/models/latest      symlink to the version the controller should load
+    REGISTRY/NAME/report/            report.html and its figures
+
+``latest`` is replaced with one ``os.replace`` of a new symlink, so a reader always finds
+either the old or the new version, and a crash while training a new version leaves it on
+the old one. The registry folder defaults to ``./workers`` (``GRIPNET_WORKERS`` or
+``--registry`` change it).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gripnet.atomic import write_json_atomic
+from gripnet.errors import GripnetError
+
+WORKER_FILE = "worker.json"
+LATEST = "latest"
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_VERSION = re.compile(r"^v([1-9][0-9]*)$")
+
+
+class WorkerError(GripnetError, ValueError):
+    """A worker command cannot go on; the message says what to do instead."""
+
+
+def default_registry() -> Path:
+    return Path(os.environ.get("GRIPNET_WORKERS", "workers"))
+
+
+@dataclass(frozen=True)
+class Worker:
+    name: str
+    folder: Path
+
+    @property
+    def dataset(self) -> Path:
+        return self.folder / "dataset"
+
+    @property
+    def models(self) -> Path:
+        return self.folder / "models"
+
+    @property
+    def runs(self) -> Path:
+        return self.folder / "runs"
+
+    @property
+    def report_dir(self) -> Path:
+        return self.folder / "report"
+
+    def info(self) -> dict[str, Any]:
+        return json.loads((self.folder / WORKER_FILE).read_text(encoding="utf-8"))
+
+    def versions(self) -> list[str]:
+        """Exported versions, oldest first (``v1``, ``v2``, ...)."""
+        if not self.models.is_dir():
+            return []
+        found = [
+            p.name
+            for p in self.models.iterdir()
+            if p.is_dir() and not p.is_symlink() and _VERSION.match(p.name)
+        ]
+        return sorted(found, key=lambda v: int(v[1:]))
+
+    def next_version(self) -> str:
+        v = self.versions()
+        return f"v{int(v[-1][1:]) + 1}" if v else "v1"
+
+    def latest(self) -> str | None:
+        """The version ``models/latest`` points at, or ``None``."""
+        link = self.models / LATEST
+        if not link.is_symlink():
+            return None
+        return Path(os.readlink(link)).name
+
+    def set_latest(self, version: str) -> None:
+        """Point ``models/latest`` at ``version`` in one atomic rename."""
+        if not (self.models / version / "manifest.json").is_file():
+            raise WorkerError(
+                f"{self.name}: no model {version} (have {', '.join(self.versions()) or 'none'})"
+            )
+        tmp = self.models / f".{LATEST}.{os.getpid()}.tmp"
+        if tmp.is_symlink() or tmp.exists():
+            tmp.unlink()
+        os.symlink(version, tmp)  # relative: the registry can move
+        os.replace(tmp, self.models / LATEST)
+
+
+class Registry:
+    def __init__(self, root: str | os.PathLike[str] | None = None) -> None:
+        self.root = Path(root) if root is not None else default_registry()
+
+    def new(self, name: str) -> Worker:
+        if not _NAME.match(name):
+            raise WorkerError(
+                f"worker name {name!r}: use letters, digits, '.', '_' or '-' (up to 64), starting with a letter or digit"
+            )
+        folder = self.root / name
+        if folder.exists():
+            raise WorkerError(f"worker {name!r} already exists in {self.root}")
+        folder.mkdir(parents=True)
+        for sub in ("dataset", "models", "runs"):
+            (folder / sub).mkdir()
+        from gripnet.data.manifest import DatasetFolder
+
+        DatasetFolder.create(folder / "dataset", exist_ok=True)
+        created = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        write_json_atomic(folder / WORKER_FILE, {"name": name, "created": created})
+        return Worker(name, folder)
+
+    def get(self, name: str) -> Worker:
+        folder = self.root / name
+        if not (folder / WORKER_FILE).is_file():
+            known = ", ".join(w.name for w in self.workers()) or "none"
+            raise WorkerError(
+                f"no worker {name!r} in {self.root} (workers: {known}); enrol with `gripnet worker new {name}`"
+            )
+        return Worker(name, folder)
+
+    def workers(self) -> list[Worker]:
+        if not self.root.is_dir():
+            return []
+        return [
+            Worker(p.name, p) for p in sorted(self.root.iterdir()) if (p / WORKER_FILE).is_file()
+        ]

@@ -1,0 +1,199 @@
+"""``gripnet worker train``: validate on the worker's own data, choose, export, move ``latest``.
+
+1. Check that the demonstrations can validate a model: cross-location validation needs some
+   object and grip setting recorded at two or more grip locations; otherwise the message
+   lists what to record. Cross-gesture validation runs too when there are two or more
+   settings.
+2. Run the model (or, with ``auto``, each candidate) on the worker's location split -- and
+   the gesture split where there is one -- with the same code as ``gripnet-train``.
+3. Keep the model with the highest unseen-location accuracy at the capped operating point
+   among those whose early-release rate stays under the cap; when none does, the one with the
+   lowest early-release rate, and the report says so.
+4. Refit it on all the worker's recordings (``gripnet export``'s code) into ``models/vN`` and
+   only then point ``models/latest`` at it. A crash anywhere before that last step leaves
+   ``latest`` where it was.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gripnet.atomic import write_json_atomic
+from gripnet.data.index import DatasetIndex
+from gripnet.errors import DatasetError
+from gripnet.workers.registry import Worker, WorkerError
+
+AUTO_CANDIDATES = ("svm", "random_forest", "cnn")
+MIN_RECORDINGS = 2
+
+
+@dataclass(frozen=True)
+class Readiness:
+    ok: bool
+    splits: tuple[str, ...]  # which validations can run: "location", "gesture"
+    advice: tuple[str, ...]  # what to record next, in plain words
+
+
+def readiness(index: DatasetIndex) -> Readiness:
+    """Which validations the worker's data allows, and what to record to allow more."""
+    advice: list[str] = []
+    groups: dict[tuple[str, str], set[int]] = defaultdict(set)
+    settings = set()
+    for r in index:
+        groups[(str(r.column("object")), str(r.column("setting")))].add(int(r.column("location")))
+        settings.add(str(r.column("setting")))
+    splits = []
+    if any(len(locs) >= 2 for locs in groups.values()):
+        splits.append("location")
+    for (obj, setting), locs in sorted(groups.items()):
+        if len(locs) < 2:
+            (only,) = locs
+            advice.append(
+                f"record the {obj} in the {setting.replace('_', ' ')} setting at another grip "
+                f"location (so far only location {only}): a model is only trusted on grip "
+                "locations it was tested on"
+            )
+    if len(settings) >= 2:
+        splits.append("gesture")
+    else:
+        advice.append(
+            "record a second grip setting (gesture) to check the model on a gesture it has not seen"
+        )
+    ok = "location" in splits and len(index) >= MIN_RECORDINGS
+    return Readiness(ok, tuple(splits), tuple(advice))
+
+
+def _compose(overrides: Sequence[str]) -> Any:
+    from hydra import compose, initialize_config_dir
+
+    from gripnet.train import CONFIG_DIR
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="train", overrides=list(overrides))
+
+
+def _run(
+    worker: Worker, model: str, split: str, out: Path, seed: int, extra: Sequence[str]
+) -> dict[str, Any]:
+    from gripnet.experiment import run_experiment
+
+    within = "[object,setting]" if split == "location" else "[]"
+    cfg = _compose(
+        [
+            "data=folder",
+            f"data.path={worker.dataset.resolve()}",
+            f"split={split}",
+            f"split.within={within}",
+            f"model={model}",
+            "logger=none",
+            "trainer.progress_bar=false",
+            f"seed={seed}",
+            f"paths.output_dir={out}",
+            *extra,
+        ]
+    )
+    return run_experiment(cfg, out)
+
+
+def _score(metrics: dict[str, Any], cap: float) -> tuple[bool, float, float]:
+    capped = metrics["aggregate"]["capped"]
+    er = capped.get("early_release_rate")
+    acc = capped.get("accuracy")
+    er = 1.0 if er is None else float(er)
+    acc = 0.0 if acc is None else float(acc)
+    return er <= cap + 1e-12, acc, er
+
+
+def train_worker(
+    worker: Worker,
+    model: str = "auto",
+    *,
+    seed: int = 0,
+    overrides: Sequence[str] = (),
+    progress: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Validate, choose, export ``models/vN`` and move ``latest``; returns the summary."""
+    from gripnet.deploy.export import export_model
+    from gripnet.models.registry import MODEL_NAMES
+
+    try:
+        index = DatasetIndex.from_folder(worker.dataset)
+    except DatasetError as exc:
+        raise WorkerError(
+            f"{worker.name}: no usable demonstrations yet ({exc}); add some with "
+            f"`gripnet worker add {worker.name} PATH...`"
+        ) from None
+    ready = readiness(index)
+    if not ready.ok:
+        raise WorkerError(
+            f"{worker.name}: not enough demonstrations to check a model ({len(index)} "
+            "recording(s)). To train, " + "; ".join(ready.advice[:3])
+        )
+    candidates = AUTO_CANDIDATES if model == "auto" else (model,)
+    for c in candidates:
+        if c not in MODEL_NAMES:
+            raise WorkerError(
+                f"unknown model {c!r}; expected auto or one of {', '.join(MODEL_NAMES)}"
+            )
+    version = worker.next_version()
+    runs = worker.runs / version
+    if runs.exists():
+        shutil.rmtree(runs)  # left by a crashed attempt at this version: nothing points at it
+    results: dict[str, dict[str, Any]] = {}
+    for c in candidates:
+        for split in ready.splits:
+            progress(f"validating {c} on unseen {split}s ...")
+            results[f"{c}/{split}"] = _run(worker, c, split, runs / f"{c}_{split}", seed, overrides)
+    cfg_cap = float(_compose([]).eval.max_early_release)
+    table = []
+    for c in candidates:
+        ok, acc, er = _score(results[f"{c}/location"], cfg_cap)
+        table.append(
+            {"model": c, "qualifies": ok, "location_accuracy": acc, "location_early_release": er}
+        )
+    qualified = [t for t in table if t["qualifies"]]
+    if qualified:
+        best = max(qualified, key=lambda t: (t["location_accuracy"], -t["location_early_release"]))
+        why = (
+            f"highest unseen-location accuracy ({100 * best['location_accuracy']:.1f} %) among models "
+            f"whose early-release rate stays under {100 * cfg_cap:g} %"
+        )
+    else:
+        best = min(table, key=lambda t: (t["location_early_release"], -t["location_accuracy"]))
+        why = (
+            f"no model kept early releases under {100 * cfg_cap:g} % on unseen locations; this one "
+            f"had the fewest ({100 * best['location_early_release']:.1f} %). Record more demonstrations"
+        )
+    progress(f"exporting {best['model']} as {version} ...")
+    run_dir = runs / f"{best['model']}_location"
+    exported = export_model(run_dir, worker.models / version, trainer={"progress_bar": False})
+    summary = {
+        "version": version,
+        "model": best["model"],
+        "why": why,
+        "qualified": bool(qualified),
+        "cap": cfg_cap,
+        "candidates": table,
+        "splits": list(ready.splits),
+        "advice": list(ready.advice),
+        "n_recordings": len(index),
+        "threshold": exported.manifest["threshold"],
+        "runs": {k: str(runs / k.replace("/", "_")) for k in results},
+    }
+    write_json_atomic(runs / "summary.json", summary)
+    worker.set_latest(version)
+    return summary
+
+
+def last_summary(worker: Worker, version: str | None = None) -> dict[str, Any] | None:
+    version = version or worker.latest()
+    if version is None:
+        return None
+    path = worker.runs / version / "summary.json"
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None

@@ -1,0 +1,135 @@
+"""Per-worker models end to end: enrol, add, train, report, control, retrain, roll back."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from gripnet.cli import main
+from gripnet.deploy import load_classifier
+from gripnet.workers.registry import Registry, WorkerError
+
+FAST = ["--override", "data.time_subsample=10"]
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    """A new worker's demonstrations: user u1 of the tiny preset (8 recordings), labelled."""
+    from gripnet.labeling.labeler import label_dataset
+    from gripnet.synth.generate import generate_dataset
+    from gripnet.synth.presets import tiny_preset
+
+    root = tmp_path_factory.mktemp("demos") / "ds"
+    tiny = tiny_preset()
+    generate_dataset(
+        replace(tiny, recordings=tuple(c for c in tiny.recordings if c.user == 0)),
+        root,
+        seed=4,
+        progress=False,
+    )
+    label_dataset(root)
+    return sorted(p for p in root.iterdir() if (p / "meta.json").is_file())
+
+
+def run(*args):
+    return main(["-q", *args])
+
+
+def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
+    reg = str(tmp_path / "workers")
+    held_out, first = demos[0], demos[1:]
+    assert run("worker", "--registry", reg, "new", "ana") == 0
+    assert run("worker", "--registry", reg, "new", "ana") == 2  # already enrolled
+    assert run("worker", "--registry", reg, "add", "ana", *map(str, first)) == 0
+    out = capsys.readouterr().out
+    assert out.count("labelled from audio") == len(first)
+    assert run("worker", "--registry", reg, "train", "ana", "--model", "svm", *FAST) == 0
+    w = Registry(reg).get("ana")
+    assert w.versions() == ["v1"] and w.latest() == "v1"
+    v1 = load_classifier(w.models / "latest")
+    assert v1.manifest["training_data"]["n_recordings"] == len(first)
+
+    assert run("worker", "--registry", reg, "report", "ana") == 0
+    page = (w.report_dir / "report.html").read_text()
+    for text in (
+        "Worker ana",
+        "Recommended minimum wait",
+        "What to record next",
+        "too early",
+        "Synthetic",
+    ):
+        assert text in page
+    assert (w.report_dir / "demonstrations.png").stat().st_size > 10_000
+    assert (w.report_dir / "waiting_time.png").is_file()
+
+    # the controller on a demonstration the model never saw: release after contact, never before
+    sink = tmp_path / "decisions.jsonl"
+    assert (
+        run(
+            "control",
+            "--model",
+            str(w.models / "latest"),
+            "--source",
+            f"replay:{held_out}",
+            "--speed",
+            "max",
+            "--sink",
+            str(sink),
+        )
+        == 0
+    )
+    decisions = [json.loads(x) for x in sink.read_text().splitlines()]
+    contact = json.loads((held_out / "meta.json").read_text())["events"]["contact_s"]
+    released = [d for d in decisions if d["decision"] == "release"]
+    assert released, "the model never released on the held-out demonstration"
+    assert released[0]["t"] > contact
+
+    # more demonstrations -> v2, v1 still loads; a crashed training leaves latest loadable
+    assert run("worker", "--registry", reg, "add", "ana", str(held_out)) == 0
+    assert run("worker", "--registry", reg, "train", "ana", "--model", "svm", *FAST) == 0
+    assert w.versions() == ["v1", "v2"] and w.latest() == "v2"
+    load_classifier(w.models / "v1")
+    import gripnet.deploy.export as ex
+
+    def crash(*a, **k):
+        raise RuntimeError("power cut during export")
+
+    monkeypatch.setattr(ex, "export_model", crash)
+    with pytest.raises(RuntimeError, match="power cut"):
+        main(["-q", "worker", "--registry", reg, "train", "ana", "--model", "svm", *FAST])
+    assert w.latest() == "v2"
+    load_classifier(w.models / "latest")
+    monkeypatch.undo()
+
+    assert run("worker", "--registry", reg, "rollback", "ana", "v1") == 0
+    assert w.latest() == "v1"
+    capsys.readouterr()
+    assert run("worker", "--registry", reg, "rollback", "ana", "v9") == 2
+    assert "v9" in capsys.readouterr().err
+    assert run("worker", "--registry", reg, "list") == 0
+    listing = capsys.readouterr().out
+    assert "ana" in listing and "v1, v2" in listing
+
+
+def test_too_few_demonstrations_say_what_to_record(demos, tmp_path):
+    reg = Registry(tmp_path / "w")
+    w = reg.new("bo")
+    with pytest.raises(WorkerError, match="no usable demonstrations yet"):
+        from gripnet.workers.train import train_worker
+
+        train_worker(w, "svm")
+    one_location = [d for d in demos if "-l0-" in d.name][:2]
+    from gripnet.workers.add import add_demonstrations
+
+    add_demonstrations(w, one_location)
+    with pytest.raises(
+        WorkerError, match="record the .* at another grip location \\(so far only location 0\\)"
+    ):
+        train_worker(w, "svm")
+    assert w.latest() is None
+    with pytest.raises(WorkerError, match="worker name"):
+        reg.new("../evil")
+    with pytest.raises(WorkerError, match="no worker 'nobody'"):
+        reg.get("nobody")
