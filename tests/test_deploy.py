@@ -325,3 +325,53 @@ def test_simulate_refuses_a_model_of_real_data(exports):
 
     with pytest.raises(GripnetError, match="not trained on a gripnet synthetic dataset"):
         simulate(load_classifier(exports["svm"].folder), 2)
+
+
+def test_control_replays_a_rosbag_into_a_rosbag_and_matches_the_folder_replay(
+    synthetic_export, tmp_path
+):
+    from rosbags.rosbag2 import Reader
+
+    from gripnet.cli import main
+    from gripnet.io.rosbag import typestore
+
+    exp, ds = synthetic_export
+    rec = sorted(p for p in ds.iterdir() if (p / "meta.json").is_file())[1]
+    bag = tmp_path / "handover_bag"
+    assert main(["-q", "export-rosbag", str(rec), str(bag)]) == 0
+    from_folder, from_bag = tmp_path / "a.jsonl", tmp_path / "decisions_bag"
+    base = ["-q", "control", "--model", str(exp.folder), "--speed", "max"]
+    assert main([*base, "--source", f"replay:{rec}", "--sink", str(from_folder)]) == 0
+    assert main([*base, "--source", f"replay:{bag}", "--sink", f"bag:{from_bag}"]) == 0
+    store = typestore()
+    with Reader(from_bag) as reader:
+        got = [
+            json.loads(store.deserialize_cdr(raw, conn.msgtype).data)
+            for conn, _, raw in reader.messages()
+        ]
+    want = [json.loads(x) for x in from_folder.read_text().splitlines()]
+
+    def strip(ds_):
+        return [{k: v for k, v in d.items() if k != "latency_ms"} for d in ds_]
+
+    assert strip(got) == strip(want) and len(got) == 120
+    assert main([*base, "--source", f"replay:{bag}", "--sink", f"bag:{from_bag}"]) == 2  # exists
+    # the bag imports back as a recording of a dataset
+    args = [
+        "-q",
+        "import",
+        "rosbag",
+        str(bag),
+        "--meta",
+        "user=u9",
+        "object=wood_board",
+        "setting=vertical_grasp",
+        "--into",
+        str(tmp_path / "ds2"),
+        "--no-label",
+    ]
+    assert main(args) == 0
+    from gripnet.data.manifest import DatasetFolder
+
+    (row,) = DatasetFolder(tmp_path / "ds2").rows
+    assert row.n_frames == 3000 and row.fps == pytest.approx(100.0)

@@ -7,8 +7,6 @@ gripnet control --model models/site_a --source replay:REC --sink decisions.jsonl
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -17,8 +15,9 @@ Every --period seconds take the newest frames, check them, classify, apply the r
 (k consecutive release decisions, optional minimum wait after first contact, latched) and emit
 one JSON object per decision: t, decision (hold|release), p_release, latency_ms, warnings.
 Anything in doubt (stale stream, dropped frames, NaN or out-of-range values, a layout
-mismatch, a model error) gives hold and a warning. Sources: replay:PATH (a recording folder).
-Sinks: stdout (default) or a file of JSON lines. For live drivers use the Python API
+mismatch, a model error) gives hold and a warning. Sources: replay:PATH (a recording folder
+or a rosbag2). Sinks: stdout (default), a file of JSON lines, or bag:PATH (a rosbag2 of
+std_msgs/String JSON decisions on /gripnet/release). For live drivers use the Python API
 (gripnet.control.controller.ReleaseController.push / decide).
 """
 
@@ -44,7 +43,10 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--model", required=True, type=Path, metavar="DIR")
     p.add_argument("--source", required=True, metavar="SOURCE", help="replay:PATH")
-    p.add_argument("--sink", default="stdout", metavar="SINK", help="stdout or a file path")
+    p.add_argument(
+        "--sink", default="stdout", metavar="SINK", help="stdout, a file of JSON lines, or bag:PATH"
+    )
+    p.add_argument("--topic", default="/haptic_map", help="rosbag2 replay: the pressure-map topic")
     p.add_argument("--period", type=float, default=0.25, help="seconds between decisions")
     p.add_argument(
         "--speed", type=_speed, default=1.0, help="replay speed: X times real time, or max"
@@ -75,15 +77,15 @@ def register(subparsers: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from gripnet.control.controller import ReleaseController, recording_frames, run_replay
-    from gripnet.control.setup import controller_config, open_replay
+    from gripnet.control.controller import ReleaseController, run_replay
+    from gripnet.control.setup import controller_config, open_replay, open_sink
     from gripnet.deploy.loader import load_classifier
     from gripnet.errors import GripnetError
 
     if not args.source.startswith("replay:"):
         raise GripnetError(f"--source {args.source!r}: expected replay:PATH")
     model = load_classifier(args.model, format=args.format)
-    frames, layout = open_replay(Path(args.source[len("replay:") :]))
+    frames, layout = open_replay(Path(args.source[len("replay:") :]), model.layout, args.topic)
     cfg = controller_config(
         model.manifest,
         period_s=args.period,
@@ -94,15 +96,9 @@ def _run(args: argparse.Namespace) -> int:
     )
     controller = ReleaseController(model, cfg)
     controller.check_source_layout(layout)
-    out = sys.stdout if args.sink == "stdout" else open(args.sink, "w", encoding="utf-8")  # noqa: SIM115
+    sink = open_sink(args.sink)
     try:
-
-        def sink(d: dict[str, Any]) -> None:
-            out.write(json.dumps(d) + "\n")
-            out.flush()
-
-        run_replay(controller, recording_frames(frames, layout.fps), sink, speed=args.speed)
+        run_replay(controller, frames, sink, speed=args.speed)
     finally:
-        if out is not sys.stdout:
-            out.close()
+        sink.close()
     return 0

@@ -1,16 +1,18 @@
-"""Building a controller from an export's manifest, and opening replay sources."""
+"""Building a controller from an export's manifest; replay sources and decision sinks."""
 
 from __future__ import annotations
 
+import json
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gripnet.control.controller import ControllerConfig
+from gripnet.control.controller import ControllerConfig, recording_frames
 from gripnet.errors import RecordingError
 from gripnet.recording import FRAMES_FILE, read_meta
-from gripnet.sensors import SensorLayout
+from gripnet.sensors import SensorLayout, layout_from_mask
 
 # Frames above this multiple of the training data's maximum are out of range: the model has
 # never seen such pressures, so its answer is a guess.
@@ -45,11 +47,30 @@ def controller_config(
     )
 
 
-def open_replay(path: Path) -> tuple[np.ndarray, SensorLayout]:
-    """A recording folder's frames (memory-mapped, unvalidated: the controller checks each
-    frame as it comes) and its layout."""
+def open_replay(
+    path: Path, model_layout: SensorLayout | None = None, topic: str = "/haptic_map"
+) -> tuple[Iterable[tuple[float, np.ndarray]], SensorLayout]:
+    """``(t, frame)`` pairs of a replay source and the source's layout.
+
+    A recording folder replays at ``i / fps`` (memory-mapped, unvalidated: the controller
+    checks each frame as it comes); a rosbag2 folder at its own timestamps, so frames a bag
+    lost show up as drops. A bag carries no mask: when its grid matches ``model_layout`` the
+    model's layout (at the bag's frame rate) is taken as the source's.
+    """
+    if (path / "metadata.yaml").is_file():
+        from gripnet.io.rosbag import read_rosbag
+
+        movie = read_rosbag(path, topic)
+        shape = movie.frames.shape[1:]
+        if model_layout is not None and tuple(shape) == model_layout.shape:
+            layout = model_layout.with_fps(movie.fps)
+        else:
+            layout = layout_from_mask(
+                movie.mask, fps=movie.fps, name=f"rosbag_{shape[0]}x{shape[1]}"
+            )
+        return zip(movie.times_s.tolist(), movie.frames, strict=True), layout
     if not path.is_dir():
-        raise RecordingError(f"{path}: not a recording folder")
+        raise RecordingError(f"{path}: not a recording folder or rosbag2")
     meta = read_meta(path)
     if "layout" not in meta:
         raise RecordingError(f"{path / 'meta.json'}: no field 'layout'")
@@ -64,4 +85,72 @@ def open_replay(path: Path) -> tuple[np.ndarray, SensorLayout]:
         raise RecordingError(
             f"{path / FRAMES_FILE}: expected frames [T, rows, cols], got {frames.shape}"
         )
-    return frames, layout
+    return recording_frames(frames, layout.fps), layout
+
+
+class JsonLinesSink:
+    """Decisions as JSON lines to a text stream (stdout) or a file (flushed per line)."""
+
+    def __init__(self, target: str) -> None:
+        import sys
+
+        self._own = target != "stdout"
+        self._out = open(target, "w", encoding="utf-8") if self._own else sys.stdout  # noqa: SIM115
+
+    def __call__(self, decision: dict[str, Any]) -> None:
+        self._out.write(json.dumps(decision) + "\n")
+        self._out.flush()
+
+    def close(self) -> None:
+        if self._own:
+            self._out.close()
+
+
+class RosbagSink:
+    """Decisions as ``std_msgs/msg/String`` JSON messages on ``topic`` of a new rosbag2.
+
+    Stamped at the decision time (``t`` seconds after ``start_ns``); the bag is written in a
+    temporary folder and moved into place on :meth:`close`, so a crash leaves no half bag.
+    """
+
+    TYPE = "std_msgs/msg/String"
+
+    def __init__(
+        self, path: str | Path, topic: str = "/gripnet/release", start_ns: int = 0
+    ) -> None:
+        import tempfile
+
+        from rosbags.rosbag2 import Writer
+
+        from gripnet.io.rosbag import typestore
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise RecordingError(f"{self.path}: already exists")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        self._store = typestore()
+        self._writer = Writer(self._tmp / self.path.name, version=Writer.VERSION_LATEST)
+        self._writer.open()
+        self._conn = self._writer.add_connection(topic, self.TYPE, typestore=self._store)
+        self._start = int(start_ns)
+
+    def __call__(self, decision: dict[str, Any]) -> None:
+        msg = self._store.types[self.TYPE](data=json.dumps(decision))
+        stamp = self._start + round(float(decision["t"]) * 1e9)
+        self._writer.write(self._conn, stamp, self._store.serialize_cdr(msg, self.TYPE))
+
+    def close(self) -> None:
+        import os
+        import shutil
+
+        self._writer.close()
+        os.replace(self._tmp / self.path.name, self.path)
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def open_sink(target: str) -> JsonLinesSink | RosbagSink:
+    """``stdout``, ``bag:PATH`` (rosbag2) or a file path (JSON lines)."""
+    if target.startswith("bag:"):
+        return RosbagSink(target[len("bag:") :])
+    return JsonLinesSink(target)

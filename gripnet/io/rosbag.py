@@ -133,7 +133,7 @@ class BagMovie:
 
 
 @functools.lru_cache(maxsize=1)
-def _typestore() -> Any:
+def typestore() -> Any:
     # Image and Float32MultiArray are the same in every ROS 2 release, so one store reads all.
     from rosbags.typesys import Stores, get_typestore
 
@@ -167,7 +167,7 @@ def read_rosbag(
     path = Path(path)
     if not path.exists():
         raise RecordingError(f"{path}: rosbag not found")
-    store = _typestore()
+    store = typestore()
     warnings: list[str] = []
     try:
         with Reader(path) as reader:
@@ -516,7 +516,7 @@ def write_rosbag(
 
     from rosbags.rosbag2 import Writer
 
-    store = _typestore()
+    store = typestore()
     start_ns = int(start_ns)
     with atomic_dir(path) as tmp:
         # rosbags creates the bag folder itself and names the database after it, so the bag is
