@@ -229,3 +229,16 @@ def test_config_rejects_nonsense():
 def test_recording_frames_times():
     x = np.zeros((4, 2, 2))
     assert [t for t, _ in recording_frames(x, 2.0)] == [0.0, 0.5, 1.0, 1.5]
+
+
+def test_the_deployment_path_never_imports_lightning():
+    """A robot-side process loads and runs exports with torch/sklearn only (fast start)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import gripnet.control.controller, gripnet.control.setup;"
+        "assert 'torch' not in sys.modules, 'torch';"
+        "import gripnet.deploy, gripnet.control.simulate; assert 'lightning' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
