@@ -73,17 +73,19 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--format", default=None, help="which exported file to run (default: the manifest's)"
     )
+    p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
     from gripnet.control.controller import ReleaseController, run_replay
-    from gripnet.control.setup import controller_config, open_replay, open_sink
+    from gripnet.control.setup import controller_config, limit_threads, open_replay, open_sink
     from gripnet.deploy.loader import load_classifier
     from gripnet.errors import GripnetError
 
     if not args.source.startswith("replay:"):
         raise GripnetError(f"--source {args.source!r}: expected replay:PATH")
+    limit_threads(args.threads)
     model = load_classifier(args.model, format=args.format)
     frames, layout = open_replay(Path(args.source[len("replay:") :]), model.layout, args.topic)
     cfg = controller_config(

@@ -34,6 +34,7 @@ def register(subparsers: Any) -> None:
         default=0.5,
         help="seconds before the true release moment that still count as success",
     )
+    p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
     p.add_argument("--format", default=None, help="which exported file to run")
     p.add_argument("--out", type=Path, default=None, help="write the trials and summary as JSON")
     p.set_defaults(func=_run)
@@ -42,9 +43,11 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from gripnet.atomic import write_json_atomic
     from gripnet.cli._common import progress_factory
+    from gripnet.control.setup import limit_threads
     from gripnet.control.simulate import simulate
     from gripnet.deploy.loader import load_classifier
 
+    limit_threads(args.threads)
     model = load_classifier(args.model, format=args.format)
     res = simulate(
         model,
