@@ -222,3 +222,50 @@ def test_an_arrays_import_with_labels_trains_through_the_group_split(tmp_path):
     assert metrics["split"] == "group" and len(metrics["folds"]) == 3
     assert [f["held_out"] for f in metrics["folds"]] == ["s0", "s1", "s2"]
     assert metrics["aggregate"]["accuracy"] > 0.9  # release frames press clearly harder
+
+
+def test_cli_tekscan_round_trip_with_audio_is_labelled_like_the_original(tmp_path, capsys):
+    """A recording written as a Tekscan movie + WAV imports back with the same frames and
+    the same command found in its audio."""
+    from dataclasses import replace
+
+    from gripnet.labeling.labeler import label_dataset
+    from gripnet.recording import load_recording
+    from gripnet.synth.generate import generate_dataset
+    from gripnet.synth.presets import tiny_preset
+
+    tiny = tiny_preset()
+    generate_dataset(
+        replace(tiny, recordings=tiny.recordings[:1]), tmp_path / "src", seed=2, progress=False
+    )
+    label_dataset(tmp_path / "src")
+    (row,) = DatasetFolder(tmp_path / "src").rows
+    folder = tmp_path / "src" / row.path
+    movie = tmp_path / "movie.csv"
+    assert main(["-q", "export-tekscan", str(folder), str(movie)]) == 0
+    assert (
+        movie.read_text().startswith(("DATA_TYPE", "VERSION")) or "ASCII_DATA" in movie.read_text()
+    )
+    args = [
+        "-q",
+        "import",
+        "tekscan",
+        str(movie),
+        "--audio",
+        str(folder / "audio.wav"),
+        "--meta",
+        "user=u1",
+        f"object={row.object}",
+        f"location={row.location}",
+        f"setting={row.setting}",
+        "--into",
+        str(tmp_path / "ds"),
+    ]
+    assert main(args) == 0
+    assert "labelled from audio" in capsys.readouterr().out
+    (new,) = DatasetFolder(tmp_path / "ds").rows
+    a, b = load_recording(folder), load_recording(tmp_path / "ds" / new.path)
+    np.testing.assert_array_equal(a.frames.astype(np.float32), b.frames.astype(np.float32))
+    assert b.layout.mask_hash == a.layout.mask_hash and b.fps == a.fps
+    assert b.meta["events"]["command_s"] == pytest.approx(a.meta["events"]["command_s"], abs=0.011)
+    assert b.meta["tekscan_header"]["ROWS"] == 46

@@ -271,10 +271,10 @@ def _read_frames(
         reader, conns, store, msgtype, f"{path}: topic {topic!r}"
     ):
         if msgtype == IMAGE:
-            frame = _image_frame(msg, where)
+            frame = decode_image(msg, where)
             stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
         else:
-            frame = _multiarray_frame(msg, where)
+            frame = decode_multiarray(msg, where)
         kind = (frame.shape, frame.dtype)
         if first_kind is None:
             first_kind = kind
@@ -294,7 +294,8 @@ def _read_frames(
     )
 
 
-def _image_frame(msg: Any, where: str) -> np.ndarray:
+def decode_image(msg: Any, where: str) -> np.ndarray:
+    """One ``sensor_msgs/Image`` pressure map as a 2-D array (rosbags or rospy message)."""
     encoding = str(msg.encoding)
     dtype = _ENCODINGS.get(encoding.strip().lower())
     if dtype is None:
@@ -311,7 +312,13 @@ def _image_frame(msg: Any, where: str) -> np.ndarray:
         raise RecordingError(
             f"{where}: step {step} is shorter than a row of {cols} {encoding} cells ({row_bytes} bytes)"
         )
-    data = np.asarray(msg.data, dtype=np.uint8)
+    raw = msg.data
+    # rosbags gives a uint8 array, rospy (ROS 1) a bytes object
+    data = (
+        np.frombuffer(raw, np.uint8)
+        if isinstance(raw, bytes | bytearray)
+        else np.asarray(raw, np.uint8)
+    )
     if data.size < step * rows:
         raise RecordingError(
             f"{where}: image data holds {data.size} bytes; {rows} rows of step {step} need {step * rows}"
@@ -321,7 +328,8 @@ def _image_frame(msg: Any, where: str) -> np.ndarray:
     return cells.view(dtype).reshape(rows, cols).astype(dtype.newbyteorder("="))
 
 
-def _multiarray_frame(msg: Any, where: str) -> np.ndarray:
+def decode_multiarray(msg: Any, where: str) -> np.ndarray:
+    """One 2-D ``std_msgs/Float32MultiArray`` pressure map (rosbags or rospy message)."""
     dims = list(msg.layout.dim)
     if len(dims) != 2:
         raise RecordingError(
