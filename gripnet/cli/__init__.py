@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "gripnet.cli.control",
     "gripnet.cli.simulate",
     "gripnet.cli.worker",
+    "gripnet.cli.ros",
     "gripnet.cli.info",
     "gripnet.cli.quickstart",
     "gripnet.cli.height",

@@ -179,6 +179,13 @@ class ReleaseController:
             self._track_contact(frame, float(t))
             return True
 
+    def refuse(self, reason: str) -> None:
+        """A frame arrived that could not even be decoded: treat it as a faulty frame."""
+        with self._lock:
+            self._pending.append(reason)
+            self._frames.clear()
+            self._contact_from = None
+
     def _frame_problem(self, frame: Any) -> str | None:
         shape = getattr(frame, "shape", None)
         if shape is None or tuple(shape) != self.layout.shape:

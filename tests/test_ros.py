@@ -1,0 +1,199 @@
+"""The release controller on a real ROS 1 master (skipped where ROS is not installed)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import pytest
+
+from gripnet.ros import import_rospy
+
+pytestmark = pytest.mark.ros
+
+
+def _ros_available() -> bool:
+    if shutil.which("roscore") is None:
+        return False
+    try:
+        import_rospy()
+    except Exception:
+        return False
+    return True
+
+
+if not _ros_available():
+    pytest.skip("ROS 1 (roscore, rospy) is not installed", allow_module_level=True)
+
+LISTENER = """
+import json, sys
+sys.path.append('/usr/lib/python3/dist-packages')
+import rospy
+from std_msgs.msg import Bool, String
+rospy.init_node('gripnet_test_listener', anonymous=True)
+out = open(sys.argv[1], 'w')
+def on(kind):
+    def f(m):
+        out.write(json.dumps({'topic': kind, 'data': m.data}) + '\\n'); out.flush()
+    return f
+rospy.Subscriber('/gripnet/status', String, on('status'))
+rospy.Subscriber('/gripnet/release', Bool, on('release'))
+rospy.spin()
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def ros_env(tmp_path_factory):
+    port = _free_port()
+    home = tmp_path_factory.mktemp("ros_home")
+    env = {
+        **os.environ,
+        "ROS_MASTER_URI": f"http://127.0.0.1:{port}",
+        "ROS_HOME": str(home),
+        "ROS_LOG_DIR": str(home / "log"),
+        "ROS_IP": "127.0.0.1",
+    }
+    core = subprocess.Popen(
+        ["roscore", "-p", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.2)
+    else:
+        core.kill()
+        pytest.fail("roscore did not start")
+    time.sleep(1.0)
+    yield env
+    os.killpg(core.pid, 15)  # roscore, rosmaster and rosout: stopped by this process group
+    core.wait(timeout=20)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """An SVM exported from 4 tiny synthetic recordings, and a held-out recording."""
+    sys.path.insert(0, os.path.dirname(__file__))
+    from test_deploy import TRAINER, make_run
+
+    from gripnet.deploy.export import export_model
+    from gripnet.labeling.labeler import label_dataset
+    from gripnet.synth.generate import generate_dataset
+    from gripnet.synth.presets import tiny_preset
+
+    base = tmp_path_factory.mktemp("ros_model")
+    tiny = tiny_preset()
+    generate_dataset(
+        replace(tiny, recordings=tiny.recordings[::2]), base / "ds", seed=3, progress=False
+    )
+    generate_dataset(
+        replace(tiny, recordings=tiny.recordings[1:2]), base / "held", seed=3, progress=False
+    )
+    label_dataset(base / "ds")
+    label_dataset(base / "held")
+    run = make_run(base / "run", base / "ds", "svm")
+    export_model(run, base / "model", trainer=dict(TRAINER))
+    held = next(p for p in (base / "held").iterdir() if (p / "meta.json").is_file())
+    return base / "model", held, json.loads((held / "meta.json").read_text())["events"]
+
+
+def _gripnet(*args, env, **kw):
+    return subprocess.Popen([sys.executable, "-m", "gripnet", *args], env=env, **kw)
+
+
+def _session(ros_env, exported, tmp_path, name, *, start, stop, wait_after):
+    model, held, _ = exported
+    env = ros_env
+    subprocess.run(["rosparam", "set", f"/{name}/threshold", "0.5"], env=env, check=True)
+    log = tmp_path / f"{name}.jsonl"
+    listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(log)], env=env)
+    node = _gripnet("ros-node", "--model", str(model), "--period", "0.1", "--name", name, env=env)
+    time.sleep(4.0)  # node and listener registered
+    play = _gripnet(
+        "ros-play",
+        str(held),
+        "--start",
+        str(start),
+        "--stop-after",
+        str(stop),
+        env=env,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    first = play.stdout.readline()
+    play.wait(timeout=60)
+    time.sleep(wait_after)
+    for p in (node, listener):
+        p.terminate()
+        p.wait(timeout=10)
+    clock = json.loads(first)
+    rows = [json.loads(x) for x in log.read_text().splitlines()]
+    status = [json.loads(r["data"]) for r in rows if r["topic"] == "status"]
+    commands = [r["data"] for r in rows if r["topic"] == "release"]
+
+    def rec_time(stamp):
+        return clock["start_s"] + (stamp - clock["t0"]) * clock["rate"]
+
+    return status, commands, rec_time
+
+
+def test_node_releases_after_contact_and_never_before(ros_env, exported, tmp_path):
+    _, _, events = exported
+    contact, release = events["contact_s"], events["release_s"]
+    status, commands, rec_time = _session(
+        ros_env,
+        exported,
+        tmp_path,
+        "gripnet_a",
+        start=contact - 3.0,
+        stop=release + 4.0,
+        wait_after=1.0,
+    )
+    assert status and commands
+    fresh = [d for d in status if not d["warnings"]]
+    assert fresh, status[:3]
+    released = [d for d in status if d["decision"] == "release"]
+    assert released, "no release after the firm grip"
+    first = released[0]
+    assert rec_time(first["frame_t"]) > contact, (rec_time(first["frame_t"]), contact)
+    for d in status:
+        if d["frame_t"] is not None and rec_time(d["frame_t"]) < contact:
+            assert d["decision"] == "hold"
+    assert first["latency_ms"] > 0 and "frame_to_command_ms" in first
+    assert all(d["threshold"] == 0.5 for d in status)  # the ~threshold ROS parameter
+    assert commands[-1] is True and False in commands  # held first, then the latched release
+
+
+def test_node_holds_and_says_why_when_the_publisher_stops(ros_env, exported, tmp_path):
+    _, _, events = exported
+    contact = events["contact_s"]
+    status, commands, _ = _session(
+        ros_env,
+        exported,
+        tmp_path,
+        "gripnet_b",
+        start=contact - 4.0,
+        stop=contact - 2.0,
+        wait_after=2.0,
+    )
+    assert status
+    assert all(d["decision"] == "hold" for d in status) and all(c is False for c in commands)
+    stale = [d for d in status if any("stale stream" in w for w in d["warnings"])]
+    assert len(stale) >= 5  # the node keeps deciding, holding, and says why
