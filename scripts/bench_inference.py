@@ -1,0 +1,197 @@
+#!/usr/bin/env python
+"""Decision latency and throughput of exported models, beside the un-exported (naive) paths.
+
+    python scripts/bench_inference.py [--data datasets/synthetic_tiny] [--out outputs/bench_inference]
+
+Trains one fold of the SVM, the CNN and the GRU with `gripnet-train` (the tiny synthetic set
+is made and labelled on first use), exports each with `gripnet export`'s code, loads every
+format through `gripnet.deploy.load_classifier` and times, on one thread:
+
+* latency at batch 1 (one decision, the controller's case), p50 and p99 over --repeats calls;
+* throughput in frames per second at batch --batch (many gloves in one process);
+
+against the naive paths in the same run: scikit-learn's own ``predict_proba`` on the same
+fitted SVM, and the eager (un-exported) LightningModule for the torch nets. The last rows time
+the whole controller decision (frame checks + model + policy) on the exported winner formats.
+Targets: p99 under 1 ms at batch 1, and 10,000 frames/s (100 gloves at 100 Hz) batched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+TARGET_P99_MS = 1.0
+TARGET_FPS = 10_000
+
+
+def _train(model: str, data: str, out: Path, extra: list[str]) -> Path:
+    run = out / f"run_{model}"
+    if (run / "metrics.json").is_file():
+        return run
+    cmd = [
+        sys.executable,
+        "-m",
+        "gripnet.train",
+        f"model={model}",
+        "split=location",
+        "folds=[0]",
+        f"data={data}",
+        "data.time_subsample=5",
+        "logger=none",
+        "trainer.progress_bar=false",
+        f"hydra.run.dir={run}",
+        *extra,
+    ]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return run
+
+
+def _time(fn, x, repeats: int) -> np.ndarray:
+    for _ in range(min(50, repeats)):
+        fn(x)
+    t = np.empty(repeats)
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        fn(x)
+        t[i] = time.perf_counter() - t0
+    return t * 1000.0
+
+
+def _throughput(fn, x, min_s: float = 1.0) -> float:
+    fn(x)
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < min_s:
+        fn(x)
+        n += len(x)
+    return n / (time.perf_counter() - t0)
+
+
+class _Loaded:
+    """An existing export, shaped like ``export_model``'s result for the timing loop."""
+
+    def __init__(self, folder: Path, model) -> None:
+        self.folder, self.manifest = folder, model.manifest
+        self.classifier = None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--data", default="synthetic_tiny", help="a conf/data choice (default synthetic_tiny)"
+    )
+    ap.add_argument("--out", type=Path, default=Path("outputs/bench_inference"))
+    ap.add_argument("--repeats", type=int, default=2000)
+    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument(
+        "--export",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="also time this existing export (e.g. a paper-sized SVM); repeatable",
+    )
+    args = ap.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    from gripnet.control.controller import ControllerConfig, ReleaseController
+    from gripnet.data.index import DatasetIndex
+    from gripnet.deploy import load_classifier
+    from gripnet.deploy.export import export_model
+    from gripnet.models.classifier import window_frames
+    from gripnet.models.lightning_module import GripLightningModule
+
+    torch.set_num_threads(1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    plans = {"svm": [], "cnn": ["model.optim.max_epochs=3"], "gru": ["model.optim.max_epochs=3"]}
+    exports = {}
+    for name, extra in plans.items():
+        run = _train(name, args.data, args.out, extra)
+        exports[name] = export_model(
+            run, args.out / f"model_{name}", trainer={"progress_bar": False, "num_threads": 1}
+        )
+    for extra in args.export:
+        model = load_classifier(extra)
+        exports[f"{model.manifest['model']['name']}:{extra.name}"] = _Loaded(extra, model)
+    index = DatasetIndex.from_folder(Path(exports["svm"].manifest["training_data"]["dataset"]))
+    rows = []
+    with threadpool_limits(1):
+        for name, exp in exports.items():
+            m = exp.manifest
+            span, stride = m["window"]["span"], m["window"]["stride"]
+            rec = index.recordings[0]
+            frames = np.linspace(span, rec.n_frames - 1, args.batch).astype(int)
+            x = window_frames(index, 0, frames, span, 1)
+            one = x[:1]
+            if m["model"]["kind"] == "sklearn":
+                art = load_classifier(exp.folder)._impl
+                naive = [("sklearn predict_proba (naive)", art.predict_proba_reference)]
+            elif exp.classifier is None:
+                naive = []  # an existing torch export: no in-memory module to compare with
+            else:
+                module = GripLightningModule(exp.classifier.model).eval()
+
+                def eager(batch, module=module, stride=stride):
+                    with torch.no_grad():
+                        return torch.sigmoid(module(torch.from_numpy(batch[:, ::stride])))
+
+                naive = [("eager LightningModule (naive)", eager)]
+            paths = naive + [
+                (f"exported {fmt}", load_classifier(exp.folder, format=fmt).predict_proba)
+                for fmt in m["files"]
+            ]
+            base = None
+            if "n_support_vectors" in m["model"]:
+                name = f"{name} ({m['model']['n_support_vectors']} SV)"
+            for label, fn in paths:
+                lat = _time(fn, one, args.repeats)
+                fps = _throughput(fn, x)
+                p50, p99 = np.percentile(lat, [50, 99])
+                base = base or p99
+                rows.append((name, label, p50, p99, fps, base / p99))
+            best = load_classifier(exp.folder)
+            ctl = ReleaseController(best, ControllerConfig(k_consecutive=2))
+            stream = x[:, -1]
+            t = [0.0]
+
+            def decide(_, ctl=ctl, stream=stream, t=t, fps=index.layout.fps):
+                t[0] += 1.0 / fps
+                ctl.push(stream[int(t[0] * fps) % len(stream)], t[0])
+                return ctl.decide(t[0])
+
+            lat = _time(decide, None, args.repeats)
+            p50, p99 = np.percentile(lat, [50, 99])
+            rows.append(
+                (
+                    name,
+                    f"controller push+decide ({best.format})",
+                    p50,
+                    p99,
+                    float("nan"),
+                    base / p99,
+                )
+            )
+    print(
+        f"one thread; latency at batch 1 over {args.repeats} calls; throughput at batch {args.batch}"
+    )
+    print(
+        f"{'model':<24} {'path':<38} {'p50 ms':>8} {'p99 ms':>8} {'frames/s':>10} {'p99 x naive':>12}"
+    )
+    for name, label, p50, p99, fps, speedup in rows:
+        f = f"{fps:>10.0f}" if fps == fps else f"{'-':>10}"
+        print(f"{name:<24} {label:<38} {p50:>8.3f} {p99:>8.3f} {f} {speedup:>11.1f}x")
+    print(f"targets: p99 < {TARGET_P99_MS} ms at batch 1; >= {TARGET_FPS} frames/s batched")
+
+
+if __name__ == "__main__":
+    main()
