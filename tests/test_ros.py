@@ -13,19 +13,16 @@ from dataclasses import replace
 
 import pytest
 
-from gripnet.ros import import_rospy
-
 pytestmark = pytest.mark.ros
 
 
 def _ros_available() -> bool:
     if shutil.which("roscore") is None:
         return False
-    try:
-        import_rospy()
-    except Exception:
-        return False
-    return True
+    # in a child process: importing rospy here would put the system's packages on this
+    # process's path for every later test
+    code = "from gripnet.ros import import_rospy; import_rospy()"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
 
 
 if not _ros_available():
