@@ -133,3 +133,33 @@ def test_too_few_demonstrations_say_what_to_record(demos, tmp_path):
         reg.new("../evil")
     with pytest.raises(WorkerError, match="no worker 'nobody'"):
         reg.get("nobody")
+
+
+def test_auto_compares_the_candidates_and_keeps_one(demos, tmp_path, capsys):
+    reg = str(tmp_path / "workers")
+    assert run("worker", "--registry", reg, "new", "cy") == 0
+    assert run("worker", "--registry", reg, "add", "cy", *map(str, demos)) == 0
+    args = [
+        "worker",
+        "--registry",
+        reg,
+        "train",
+        "cy",
+        "--model",
+        "auto",
+        "--candidates",
+        "svm,random_forest",
+        *FAST,
+    ]
+    assert run(*args) == 0
+    out = capsys.readouterr().out
+    assert "svm " in out and "random_forest" in out
+    from gripnet.workers.train import last_summary
+
+    s = last_summary(Registry(reg).get("cy"))
+    assert [c["model"] for c in s["candidates"]] == ["svm", "random_forest"]
+    assert s["model"] in ("svm", "random_forest") and s["version"] == "v1"
+    assert set(s["runs"]) == {
+        f"{m}/{k}" for m in ("svm", "random_forest") for k in ("location", "gesture")
+    }
+    assert run("worker", "--registry", reg, "train", "cy", "--model", "xgboost") == 2

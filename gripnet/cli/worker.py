@@ -53,6 +53,11 @@ def register(subparsers: Any) -> None:
     )
     t.add_argument("--seed", type=int, default=0)
     t.add_argument(
+        "--candidates",
+        default="svm,random_forest,cnn",
+        help="models that --model auto compares (comma-separated)",
+    )
+    t.add_argument(
         "--override",
         nargs="+",
         default=[],
@@ -111,7 +116,14 @@ def _train(args: argparse.Namespace) -> int:
 
     w = _registry(args).get(args.name)
     say = (lambda msg: None) if args.quiet else (lambda msg: print(f"...       {msg}", flush=True))
-    s = train_worker(w, args.model, seed=args.seed, overrides=args.override, progress=say)
+    s = train_worker(
+        w,
+        args.model,
+        seed=args.seed,
+        overrides=args.override,
+        progress=say,
+        candidates=[c.strip() for c in args.candidates.split(",") if c.strip()],
+    )
     print(f"trained   {w.name} {s['version']}: {s['model']} ({s['why']})")
     for c in s["candidates"]:
         print(

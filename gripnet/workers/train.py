@@ -117,8 +117,12 @@ def train_worker(
     seed: int = 0,
     overrides: Sequence[str] = (),
     progress: Callable[[str], None] = print,
+    candidates: Sequence[str] = AUTO_CANDIDATES,
 ) -> dict[str, Any]:
-    """Validate, choose, export ``models/vN`` and move ``latest``; returns the summary."""
+    """Validate, choose, export ``models/vN`` and move ``latest``; returns the summary.
+
+    ``model="auto"`` compares ``candidates`` (default svm, random_forest, cnn).
+    """
     from gripnet.deploy.export import export_model
     from gripnet.models.registry import MODEL_NAMES
 
@@ -135,7 +139,7 @@ def train_worker(
             f"{worker.name}: not enough demonstrations to check a model ({len(index)} "
             "recording(s)). To train, " + "; ".join(ready.advice[:3])
         )
-    candidates = AUTO_CANDIDATES if model == "auto" else (model,)
+    candidates = tuple(candidates) if model == "auto" else (model,)
     for c in candidates:
         if c not in MODEL_NAMES:
             raise WorkerError(
