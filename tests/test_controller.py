@@ -242,3 +242,14 @@ def test_the_deployment_path_never_imports_lightning():
         "import gripnet.deploy, gripnet.control.simulate; assert 'lightning' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_pushed_frame_is_copied_so_a_reused_driver_buffer_cannot_change_the_window():
+    seen = []
+    model = FakeModel(lambda f: seen.append(f.copy()) or 0.1)
+    c = ReleaseController(model, ControllerConfig())
+    buf = np.full(LAYOUT.shape, 2.0, np.float32) * LAYOUT.mask
+    c.push(buf, 0.0)
+    buf[LAYOUT.mask] = np.nan  # the driver writes its next (bad) frame into the same buffer
+    c.decide(0.0)
+    assert np.isfinite(seen[0]).all() and seen[0][LAYOUT.mask].max() == 2.0

@@ -175,6 +175,8 @@ class ReleaseController:
                 self._frames.clear()
                 self._contact_from = None
                 return False
+            # A copy: a driver may reuse its buffer, and the window must hold what was checked.
+            frame = np.array(frame, copy=True)
             self._frames.append(frame)
             self._track_contact(frame, float(t))
             return True
