@@ -252,4 +252,4 @@ def test_a_pushed_frame_is_copied_so_a_reused_driver_buffer_cannot_change_the_wi
     c.push(buf, 0.0)
     buf[LAYOUT.mask] = np.nan  # the driver writes its next (bad) frame into the same buffer
     c.decide(0.0)
-    assert np.isfinite(seen[0]).all() and seen[0][LAYOUT.mask].max() == 2.0
+    assert np.isfinite(seen[0]).all() and seen[0][0][LAYOUT.mask].max() == 2.0
