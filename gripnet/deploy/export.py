@@ -219,9 +219,8 @@ def export_model(
     if len(train) == 0:
         raise ExportError(f"{data_path}: no labelled frame in the export's scope")
     clf = GripClassifier(spec, index.layout, seed=seed)
-    trainer_cfg = (
-        dict(OmegaConf.to_container(cfg.trainer, resolve=True)) if trainer is None else trainer
-    )
+    # the run's trainer settings, with the caller's (progress bar, threads) on top
+    trainer_cfg = {**OmegaConf.to_container(cfg.trainer, resolve=True), **(trainer or {})}
     clf.fit(index, train, val, trainer=trainer_cfg)
     cap = float(cfg.eval.max_early_release)
     validation: dict[str, Any] = {"recordings": [index.recordings[p].id for p in val_recs]}

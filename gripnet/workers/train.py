@@ -154,7 +154,7 @@ def train_worker(
         for split in ready.splits:
             progress(f"validating {c} on unseen {split}s ...")
             results[f"{c}/{split}"] = _run(worker, c, split, runs / f"{c}_{split}", seed, overrides)
-    cfg_cap = float(_compose([]).eval.max_early_release)
+    cfg_cap = float(_compose(list(overrides)).eval.max_early_release)  # the runs' own cap
     table = []
     for c in candidates:
         ok, acc, er = _score(results[f"{c}/location"], cfg_cap)
