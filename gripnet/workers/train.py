@@ -154,7 +154,10 @@ def train_worker(
         for split in ready.splits:
             progress(f"validating {c} on unseen {split}s ...")
             results[f"{c}/{split}"] = _run(worker, c, split, runs / f"{c}_{split}", seed, overrides)
-    cfg_cap = float(_compose(list(overrides)).eval.max_early_release)  # the runs' own cap
+    from omegaconf import OmegaConf
+
+    first_run = runs / f"{candidates[0]}_location"
+    cfg_cap = float(OmegaConf.load(first_run / "config.yaml").eval.max_early_release)  # the runs' cap
     table = []
     for c in candidates:
         ok, acc, er = _score(results[f"{c}/location"], cfg_cap)
