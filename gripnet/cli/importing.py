@@ -81,6 +81,9 @@ def register(subparsers: Any) -> None:
     a.add_argument(
         "--source-units", default=None, help="unit of the file's values (default: --units)"
     )
+    a.add_argument(
+        "--layout-name", default=None, help="name of the glove's layout (default glove_RxC)"
+    )
     _common(a)
     a.set_defaults(func=_run_arrays)
     r = sub.add_parser("rosbag", help="rosbag2 of sensor_msgs/Image or Float32MultiArray maps")
@@ -176,7 +179,10 @@ def _run_arrays(args: argparse.Namespace) -> int:
     if src_units != units:
         frames = convert_pressure(frames, src_units, units)
     layout = layout_from_mask(
-        mask, units=units, fps=args.fps, name=f"{args.frames.stem}_{mask.shape[0]}x{mask.shape[1]}"
+        mask,
+        units=units,
+        fps=args.fps,
+        name=args.layout_name or f"glove_{mask.shape[0]}x{mask.shape[1]}",
     )
     labels = read_labels(args.labels, frames.shape[0]) if args.labels else None
     meta = build_meta(parse_meta_pairs(args.meta), source=str(args.frames))
