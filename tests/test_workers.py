@@ -129,6 +129,10 @@ def test_too_few_demonstrations_say_what_to_record(demos, tmp_path):
     ):
         train_worker(w, "svm")
     assert w.latest() is None
+    from gripnet.workers.report import write_report
+
+    page = write_report(w).read_text()  # a report before any model says what to do
+    assert "No model yet" in page and "at another grip location" in page
     with pytest.raises(WorkerError, match="worker name"):
         reg.new("../evil")
     with pytest.raises(WorkerError, match="no worker 'nobody'"):
