@@ -181,8 +181,9 @@ def validate_meta(meta: Mapping[str, Any], source: str) -> None:
                 raise RecordingError(f"{source}: field 'truth.{key}' must be a number of seconds")
 
 
-# Names an extra column may not take: the manifest's own columns and the split group names.
-RESERVED_COLUMNS = (
+# The columns of a dataset's manifest.csv, one row per recording (gripnet.data.manifest).
+# They live here because validating a recording's extra ``columns`` needs them.
+MANIFEST_COLUMNS = (
     "id",
     "user",
     "object",
@@ -194,11 +195,9 @@ RESERVED_COLUMNS = (
     "n_frames",
     "fps",
     "path",
-    "recording",
-    "setting",
-    "frame",
-    "time_s",
 )
+# Names an extra column may not take: the manifest's own columns and the split group names.
+RESERVED_COLUMNS = (*MANIFEST_COLUMNS, "recording", "setting", "frame", "time_s")
 
 
 def _check_columns(columns: Any, source: str) -> None:

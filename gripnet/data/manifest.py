@@ -14,22 +14,15 @@ from typing import Any
 from gripnet.atomic import write_text_atomic
 from gripnet.catalog import GripSetting
 from gripnet.errors import DatasetError, RecordingError
-from gripnet.recording import Recording, load_recording, read_meta, save_recording
+from gripnet.recording import (
+    MANIFEST_COLUMNS,
+    Recording,
+    load_recording,
+    read_meta,
+    save_recording,
+)
 
 MANIFEST_FILE = "manifest.csv"
-MANIFEST_COLUMNS = (
-    "id",
-    "user",
-    "object",
-    "mass_kg",
-    "location",
-    "gesture",
-    "orientation",
-    "hand_relation",
-    "n_frames",
-    "fps",
-    "path",
-)
 
 
 @dataclass(frozen=True)

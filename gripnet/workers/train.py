@@ -157,7 +157,9 @@ def train_worker(
     from omegaconf import OmegaConf
 
     first_run = runs / f"{candidates[0]}_location"
-    cfg_cap = float(OmegaConf.load(first_run / "config.yaml").eval.max_early_release)  # the runs' cap
+    cfg_cap = float(
+        OmegaConf.load(first_run / "config.yaml").eval.max_early_release
+    )  # the runs' cap
     table = []
     for c in candidates:
         ok, acc, er = _score(results[f"{c}/location"], cfg_cap)
