@@ -16,6 +16,7 @@ folds: null              # run only these fold indices (null: every fold of the 
 
 eval:
   max_early_release: 0.01   # the capped operating point: early-release rate <= this on validation
+  threshold_on: val         # frames the capped threshold is chosen on: val | val+same_user (adds the user's other objects and settings)
   time_subsample: 1         # evaluate every n-th test frame (1: all of them)
   policy:                   # the controller's release policy, replayed for release timing
     period_s: 0.25          # decide every 0.25 s (Table 3)

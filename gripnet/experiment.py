@@ -24,7 +24,7 @@ import numpy as np
 
 from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
 from gripnet.control.policy import PolicyConfig
-from gripnet.data.datasets import Samples, fold_samples
+from gripnet.data.datasets import Samples, fold_samples, select_samples
 from gripnet.evaluation.metrics import METRIC_NAMES, capped_threshold, classification_metrics
 from gripnet.evaluation.timing import OUTCOMES, TimingConfig, decision_frames, replay_release
 from gripnet.models.classifier import GripClassifier
@@ -161,6 +161,37 @@ def _evaluate_fold(
     return res, p, release
 
 
+THRESHOLD_ON = ("val", "val+same_user")
+
+
+def _threshold_samples(
+    index: Any, fold: Any, val: Samples, ev: Any, time_subsample: int
+) -> Samples:
+    """The frames the capped threshold is chosen on (``eval.threshold_on``).
+
+    ``val`` (default): the fold's validation part. ``val+same_user``: also every other
+    recording of the fold's user that is on neither side of the fold (other objects and
+    settings): a harder check than frames of the training recording itself, for folds
+    whose validation part can only come from that one recording.
+    """
+    mode = str(ev.get("threshold_on", "val"))
+    if mode not in THRESHOLD_ON:
+        raise ValueError(
+            f"eval.threshold_on must be one of {', '.join(THRESHOLD_ON)}, got {mode!r}"
+        )
+    if mode == "val" or "user" not in (fold.within or {}):
+        return val
+    used = set(fold.train) | set(fold.test)
+    user = fold.within["user"]
+    masks = {
+        r.id: np.ones(r.n_frames, dtype=bool)
+        for r in index.recordings
+        if r.id not in used and r.column("user") == user
+    }
+    extra = select_samples(index, masks=masks, time_subsample=time_subsample)
+    return Samples.concat([val, extra])
+
+
 def _release_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"n": len(rows)}
     for o in OUTCOMES:
@@ -256,10 +287,10 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             log_name=f"fold{f}",
             trainer=trainer,
         )
-        if len(val):
-            yv = val.labels(index)
+        tval = _threshold_samples(index, fold, val, ev, int(cfg.data.get("time_subsample", 1)))
+        if len(tval):
             threshold = capped_threshold(
-                yv, clf.predict_samples(index, val), float(ev.max_early_release)
+                tval.labels(index), clf.predict_samples(index, tval), float(ev.max_early_release)
             )
         else:
             threshold = 0.5

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -131,3 +132,30 @@ def test_real_multirun_on_tiny(tmp_path):
     assert list(
         (tmp_path / "sweep").glob("*cnn*/tensorboard/**/events.out.tfevents.*"),
     )
+
+
+def test_threshold_frames_can_add_the_users_other_recordings(labelled_index):
+    from omegaconf import OmegaConf
+
+    from gripnet.data.datasets import Samples, select_samples
+    from gripnet.data.splits import make_split
+    from gripnet.experiment import _threshold_samples
+
+    split = make_split(labelled_index, "location")
+    fold = split.folds[0]
+    val = select_samples(
+        labelled_index, masks={fold.train[0]: np.ones(labelled_index[fold.train[0]].n_frames, bool)}
+    )
+    plain = _threshold_samples(labelled_index, fold, val, OmegaConf.create({}), 1)
+    assert plain is val
+    wide = _threshold_samples(
+        labelled_index, fold, val, OmegaConf.create({"threshold_on": "val+same_user"}), 1
+    )
+    ids = {labelled_index.recordings[p].id for p in np.unique(wide.rec)}
+    users = {str(labelled_index[i].column("user")) for i in ids}
+    assert users == {fold.within["user"]} and not ids & set(fold.test)
+    assert ids - set(fold.train)  # other objects/settings of that user were added
+    assert len(wide) > len(val)
+    with pytest.raises(ValueError, match="threshold_on must be one of"):
+        _threshold_samples(labelled_index, fold, val, OmegaConf.create({"threshold_on": "test"}), 1)
+    assert isinstance(wide, Samples)
