@@ -42,7 +42,9 @@ META_FILE = "meta.json"
 META_SCHEMA_VERSION = 1
 EVENT_KEYS = ("contact_s", "command_s", "release_s")
 TRUTH_KEYS = ("contact_s", "command_s", "giver_release_s")
-REQUIRED_META = (
+# What a recording is of: the keys a user gives (or an importer asks for), which are also the
+# manifest's descriptive columns.
+DESCRIPTIVE_META = (
     "user",
     "object",
     "mass_kg",
@@ -50,10 +52,8 @@ REQUIRED_META = (
     "gesture",
     "orientation",
     "hand_relation",
-    "fps",
-    "layout",
-    "events",
 )
+REQUIRED_META = (*DESCRIPTIVE_META, "fps", "layout", "events")
 ALLOWED_FRAME_DTYPES = (np.uint8, np.uint16, np.float32)
 
 
@@ -183,19 +183,7 @@ def validate_meta(meta: Mapping[str, Any], source: str) -> None:
 
 # The columns of a dataset's manifest.csv, one row per recording (gripnet.data.manifest).
 # They live here because validating a recording's extra ``columns`` needs them.
-MANIFEST_COLUMNS = (
-    "id",
-    "user",
-    "object",
-    "mass_kg",
-    "location",
-    "gesture",
-    "orientation",
-    "hand_relation",
-    "n_frames",
-    "fps",
-    "path",
-)
+MANIFEST_COLUMNS = ("id", *DESCRIPTIVE_META, "n_frames", "fps", "path")
 # Names an extra column may not take: the manifest's own columns and the split group names.
 RESERVED_COLUMNS = (*MANIFEST_COLUMNS, "recording", "setting", "frame", "time_s")
 

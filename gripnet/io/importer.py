@@ -24,13 +24,12 @@ import numpy as np
 from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS, GripSetting
 from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, RecordingError
-from gripnet.recording import FRAMES_FILE, REQUIRED_META, Recording, compact_frames
+from gripnet.recording import DESCRIPTIVE_META, FRAMES_FILE, Recording, compact_frames
 from gripnet.sensors import SensorLayout
 
 log = logging.getLogger(__name__)
 
-# what a user gives for a recording; the rest of the required meta comes from the data
-STANDARD_KEYS = tuple(k for k in REQUIRED_META if k not in ("fps", "layout", "events"))
+STANDARD_KEYS = DESCRIPTIVE_META  # what a user gives for a recording
 _ALLOWED = {"gesture": GESTURES, "orientation": ORIENTATIONS, "hand_relation": HAND_RELATIONS}
 
 
