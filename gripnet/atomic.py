@@ -1,4 +1,5 @@
-"""Atomic file writes: a reader sees the old file or the new one, never half of either.
+"""Atomic file writes (a reader sees the old file or the new one, never half of either), and
+the one checked reader of JSON object files.
 
 Everything gripnet writes goes through a temporary file in the target's folder (unique, so
 parallel sweep jobs never share one) and one ``os.replace``. On error the temporary file is
@@ -106,3 +107,22 @@ def replace_dir(tmp: Path, folder: Path) -> None:
         os.replace(old, folder)
         raise
     shutil.rmtree(old, ignore_errors=True)
+
+
+def read_json_object(path: str | os.PathLike[str], error: type[Exception]) -> dict[str, Any]:
+    """The JSON object in ``path``; anything else raises ``error`` naming the file and line.
+
+    Callers check that the file exists first, with a hint of their own about what it is.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise error(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text file (corrupt?)") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror})") from None
+    if not isinstance(data, dict):
+        raise error(f"{path}: must hold a JSON object")
+    return data

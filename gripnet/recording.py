@@ -17,7 +17,6 @@ Saving is atomic: a folder is written under a temporary name and renamed into pl
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
@@ -29,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import replace_dir, write_json_atomic
+from gripnet.atomic import read_json_object, replace_dir, write_json_atomic
 from gripnet.catalog import GESTURES, HAND_RELATIONS, ORIENTATIONS
 from gripnet.errors import LayoutError, RecordingError
 from gripnet.sensors import SensorLayout
@@ -319,12 +318,7 @@ def read_meta(folder: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(folder) / META_FILE
     if not path.is_file():
         raise RecordingError(f"{path}: missing file (every recording folder needs {META_FILE})")
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise RecordingError(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
-    if not isinstance(meta, dict):
-        raise RecordingError(f"{path}: must hold a JSON object")
+    meta = read_json_object(path, RecordingError)
     validate_meta(meta, str(path))
     return meta
 

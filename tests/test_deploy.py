@@ -179,7 +179,7 @@ def test_wrong_layout_window_versions_and_missing_files_are_refused(exports, tmp
     with pytest.raises(ModelLoadError, match="not found"):
         load_classifier(tmp_path / "nothing")
     (copy / "manifest.json").write_text("{not json")
-    with pytest.raises(ModelLoadError, match="not valid JSON"):
+    with pytest.raises(ModelLoadError, match="invalid JSON at line 1"):
         load_classifier(copy)
     (copy / "manifest.json").write_text(json.dumps({"format": "gripnet-model/1"}))
     with pytest.raises(ModelLoadError, match="missing field"):
@@ -224,6 +224,9 @@ def test_worker_scope_and_source_errors(deploy_dataset, tmp_path):
         )
     )
     with pytest.raises(ExportError, match="names no winner .*within the cap"):
+        export_model(sweep, tmp_path / "w")
+    (sweep / "winner.json").write_text("{broken")
+    with pytest.raises(ExportError, match="winner.json: invalid JSON at line 1"):
         export_model(sweep, tmp_path / "w")
     (sweep / "winner.json").unlink()
     shutil.copytree(run, sweep / "0_svm")

@@ -246,7 +246,7 @@ def test_edited_split_file_is_a_hash_mismatch(labelled_index, tmp_path):
 def test_corrupt_and_foreign_files(labelled_index, tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "gripnet.split", "kind": ')
-    with pytest.raises(SplitError, match="bad.json: not valid JSON at line 1"):
+    with pytest.raises(SplitError, match="bad.json: invalid JSON at line 1"):
         load_split(bad)
     bad.write_text('{"hello": 1}')
     with pytest.raises(SplitError, match="not a gripnet split file"):

@@ -33,7 +33,6 @@ dropped silently.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import os
 from collections import defaultdict
@@ -44,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import write_json_atomic
+from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex, sha256_json
 from gripnet.errors import SplitError
 
@@ -632,16 +631,7 @@ def load_split(path: str | os.PathLike[str], index: DatasetIndex | None = None) 
         raise SplitError(
             f"{path}: split file does not exist; make one with `gripnet split DATASET --kind KIND`"
         )
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise SplitError(
-            f"{path}: not valid JSON at line {exc.lineno}: {exc.msg} (corrupt split file?)"
-        ) from None
-    except UnicodeDecodeError:
-        raise SplitError(f"{path}: not a text file (corrupt split file?)") from None
-    if not isinstance(data, dict):
-        raise SplitError(f"{path}: must hold a JSON object")
+    data = read_json_object(path, SplitError)
     split = Split.from_dict(data, str(path))
     actual = split.compute_hash()
     if not split.hash:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import json
 import os
 import warnings
 from dataclasses import dataclass
@@ -23,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import atomic_dir, json_safe, write_json_atomic
+from gripnet.atomic import atomic_dir, json_safe, read_json_object, write_json_atomic
 from gripnet.data.datasets import Samples, select_samples
 from gripnet.data.index import DatasetIndex
 from gripnet.deploy.artifacts import (
@@ -68,7 +67,7 @@ def resolve_run(source: str | os.PathLike[str]) -> tuple[Path, dict[str, Any] | 
     if not src.is_dir():
         raise ExportError(f"{src}: not a folder (expected a sweep folder or a run folder)")
     if (src / WINNER_FILE).is_file():
-        record = json.loads((src / WINNER_FILE).read_text(encoding="utf-8"))
+        record = read_json_object(src / WINNER_FILE, ExportError)
         winner = record.get("winner")
         if not winner:
             raise ExportError(
@@ -193,7 +192,7 @@ def export_model(
     if not cfg_path.is_file():
         raise ExportError(f"{cfg_path}: not found (the run to export has no resolved config)")
     cfg = OmegaConf.load(cfg_path)
-    metrics = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
+    metrics = read_json_object(run / "metrics.json", ExportError)
     spec = model_spec(cfg.model)
     seed = int(cfg.seed)
     data_path = Path(str(cfg.data.path))
@@ -240,7 +239,7 @@ def export_model(
     reference = clf.predict_proba(check[:, :: spec.stride])
     facts = _data_facts(index, recs, train)
     synth_file = data_path / "synth.json"
-    synth = json.loads(synth_file.read_text(encoding="utf-8")) if synth_file.is_file() else None
+    synth = read_json_object(synth_file, ExportError) if synth_file.is_file() else None
     out = Path(out)
     with atomic_dir(out) as tmp:
         extra: dict[str, Any] = {}

@@ -9,13 +9,13 @@ it and the library versions that wrote it.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import platform
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from gripnet.atomic import read_json_object
 from gripnet.errors import ModelLoadError
 
 MANIFEST_FILE = "manifest.json"
@@ -105,12 +105,7 @@ def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(folder) / MANIFEST_FILE
     if not path.is_file():
         raise ModelLoadError(f"{path}: not found (is {folder} a gripnet export folder?)")
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelLoadError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(manifest, dict):
-        raise ModelLoadError(f"{path}: expected a JSON object")
+    manifest = read_json_object(path, ModelLoadError)
     missing = [k for k in REQUIRED_KEYS if k not in manifest]
     if missing:
         raise ModelLoadError(f"{path}: missing field(s) {', '.join(missing)}")
