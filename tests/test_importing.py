@@ -269,3 +269,23 @@ def test_cli_tekscan_round_trip_with_audio_is_labelled_like_the_original(tmp_pat
     assert b.layout.mask_hash == a.layout.mask_hash and b.fps == a.fps
     assert b.meta["events"]["command_s"] == pytest.approx(a.meta["events"]["command_s"], abs=0.011)
     assert b.meta["tekscan_header"]["ROWS"] == 46
+
+
+def test_existing_hashes_reads_each_unchanged_recording_once(tmp_path, monkeypatch):
+    import gripnet.io.importer as imp
+
+    x, mask, labels = glove_movie(n=20)
+    lay = layout_from_mask(mask, fps=7.0)
+    meta = build_meta(parse_meta_pairs(META), source="x")
+    for i in range(3):
+        import_recording(tmp_path / "ds", x + i, lay, meta, rec_id=f"r{i}", label=False)
+    ds = DatasetFolder(tmp_path / "ds")
+    first = imp.existing_hashes(ds)
+    calls = []
+    real = imp.frames_hash
+    monkeypatch.setattr(imp, "frames_hash", lambda f: calls.append(1) or real(f))
+    assert imp.existing_hashes(ds) == first and calls == []  # nothing re-read
+    row = ds.rows[0]
+    np.save(ds.recording_dir(row) / "frames.npy", (x + 9).astype(np.uint8))  # edited in place
+    again = imp.existing_hashes(ds)
+    assert len(calls) == 1 and again != first

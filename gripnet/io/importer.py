@@ -151,12 +151,21 @@ def frames_hash(frames: np.ndarray) -> str:
     return h.hexdigest()
 
 
+# frames.npy (path, size, mtime) -> content hash: adding N recordings one by one would
+# otherwise re-read the whole dataset N times.
+_HASH_CACHE: dict[tuple[str, int, int], str] = {}
+
+
 def existing_hashes(ds: DatasetFolder) -> dict[str, str]:
     """``frames hash -> recording id`` for every recording of ``ds``."""
     out = {}
     for row in ds.rows:
-        frames = np.load(ds.recording_dir(row) / FRAMES_FILE, mmap_mode="r")
-        out[frames_hash(frames)] = row.id
+        path = ds.recording_dir(row) / FRAMES_FILE
+        st = path.stat()
+        key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+        if key not in _HASH_CACHE:
+            _HASH_CACHE[key] = frames_hash(np.load(path, mmap_mode="r"))
+        out[_HASH_CACHE[key]] = row.id
     return out
 
 
