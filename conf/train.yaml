@@ -15,8 +15,12 @@ save_models: false       # write each fold's fitted model into the run folder's 
 folds: null              # run only these fold indices (null: every fold of the split)
 
 eval:
-  max_early_release: 0.01   # the capped operating point: early-release rate <= this on validation
-  threshold_on: val         # frames the capped threshold is chosen on: val | val+same_user (adds the user's other objects and settings)
+  max_early_release: 0.01   # the cap: pooled per-handover early-release rate (the gate) and the capped threshold's target
+  gate: rate                # rate: pooled event-level early-release rate <= cap | bound: its upper 95 % bound <= cap
+  threshold_on: inner       # where the capped threshold is chosen: inner (whole-recording replays, grouped inner validation) | val | val+same_user (frames)
+  calibration:              # threshold_on=inner
+    max_groups: 4           # at most this many inner folds per fold (seeded choice; null: every one)
+    min_threshold: 0.0      # never choose a threshold below this
   time_subsample: 1         # evaluate every n-th test frame (1: all of them)
   policy:                   # the controller's release policy, replayed for release timing
     period_s: 0.25          # decide every 0.25 s (Table 3)
@@ -25,6 +29,8 @@ eval:
   timing:
     tolerance_s: 0.5        # "on time": within this of the commanded release
     grip_established_s: 0.0 # release before contact + this is "unsafe early"
+    early_tolerance_s: 0.1  # per handover: "early" = released before release - this
+    late_bound_s: 1.5       # per handover: "late" = released after release + this
 
 curves:                     # settings of task=guess_ratio and task=demo_length
   ratios: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]  # fraction of training labels hidden

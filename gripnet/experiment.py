@@ -2,9 +2,12 @@
 
 ``gripnet-train`` composes the configuration and calls :func:`run_experiment`; nothing else
 lives in the entry point. For every fold: fit on the training part, choose the capped
-operating point on the fold's validation part, evaluate on the test part (frame metrics at
-0.5 and at the capped threshold, per user, and release timing through the release policy),
-log to TensorBoard, and write the results.
+operating point (``eval.threshold_on``: by default grouped inner validation on whole-recording
+replays of the training side, :mod:`gripnet.replays`), evaluate on the test part (frame metrics
+at 0.5 and at the capped threshold, per user, and every test recording replayed through the
+release policy and graded once per handover), log to TensorBoard, and write the results.
+``aggregate.events`` pools the per-handover outcomes over the folds, with 95 % bounds and the
+worst fold: what the safety gate judges (:mod:`gripnet.evaluation.events`).
 """
 
 from __future__ import annotations
@@ -25,11 +28,22 @@ import numpy as np
 from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
 from gripnet.control.policy import PolicyConfig
 from gripnet.data.datasets import Samples, fold_samples, select_samples
+from gripnet.evaluation.calibration import CalibrationConfig
+from gripnet.evaluation.events import event_summary
 from gripnet.evaluation.metrics import METRIC_NAMES, capped_threshold, classification_metrics
-from gripnet.evaluation.timing import OUTCOMES, TimingConfig, decision_frames, replay_release
+from gripnet.evaluation.timing import OUTCOMES, TimingConfig, replay_release
 from gripnet.models.classifier import GripClassifier
 from gripnet.models.registry import model_spec
 from gripnet.recording import read_meta
+from gripnet.replays import (
+    Calibration,
+    Handover,
+    calibrate_threshold,
+    handover_of,
+    make_refit,
+    replay_probs,
+    side_ids,
+)
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +122,7 @@ def _evaluate_fold(
     policy: PolicyConfig,
     timing: TimingConfig,
     users: np.ndarray,
-    events: Mapping[str, Mapping[str, Any]],
+    handovers: Mapping[str, Handover],
 ) -> tuple[dict[str, Any], np.ndarray, list[dict[str, Any]]]:
     t0 = time.perf_counter()
     p = clf.predict_samples(index, test)
@@ -129,9 +143,11 @@ def _evaluate_fold(
     release = []
     for rec_pos, _ in test.by_recording():
         rec = index.recordings[rec_pos]
-        ev = events[rec.id]
-        idx = decision_frames(rec.n_frames, rec.fps, policy.period_s)
-        probs = clf.predict_frames(index, rec_pos, idx)
+        ho = handovers[rec.id]
+        if ho.excluded is not None:
+            log.warning("%s", ho.excluded)
+            continue
+        times, probs = replay_probs(clf, index, rec_pos, policy.period_s)
         replays = {}
         for name, t in (("capped", threshold), ("at_0.5", 0.5)):
             cfg = PolicyConfig(
@@ -141,10 +157,10 @@ def _evaluate_fold(
                 period_s=policy.period_s,
             )
             replays[name] = replay_release(
-                idx / rec.fps,
+                times,
                 probs,
-                release_s=float(ev["release_s"]),
-                contact_s=ev.get("contact_s"),
+                release_s=ho.ready_s,
+                contact_s=ho.contact_s,
                 policy=cfg,
                 timing=timing,
             )
@@ -154,6 +170,7 @@ def _evaluate_fold(
                 "recording": rec.id,
                 "user": str(rec.column("user")),
                 "threshold": threshold,
+                "ready_s": ho.ready_s,
                 **asdict(replays["capped"]),
                 "at_0.5": asdict(replays["at_0.5"]),
             }
@@ -161,25 +178,21 @@ def _evaluate_fold(
     return res, p, release
 
 
-THRESHOLD_ON = ("val", "val+same_user")
+THRESHOLD_ON = ("inner", "val", "val+same_user")
 
 
 def _threshold_samples(
     index: Any, fold: Any, val: Samples, ev: Any, time_subsample: int
 ) -> Samples:
-    """The frames the capped threshold is chosen on (``eval.threshold_on``).
+    """The frames a frame-level capped threshold is chosen on (``eval.threshold_on``).
 
-    ``val`` (default): the fold's validation part. ``val+same_user``: also every other
+    ``val``: the fold's validation part. ``val+same_user``: also every other
     recording of the fold's user that is on neither side of the fold (other objects and
     settings): a harder check than frames of the training recording itself, for folds
     whose validation part can only come from that one recording.
     """
-    mode = str(ev.get("threshold_on", "val"))
-    if mode not in THRESHOLD_ON:
-        raise ValueError(
-            f"eval.threshold_on must be one of {', '.join(THRESHOLD_ON)}, got {mode!r}"
-        )
-    if mode == "val" or "user" not in (fold.within or {}):
+    mode = _threshold_mode(ev)
+    if mode != "val+same_user" or "user" not in (fold.within or {}):
         return val
     used = set(fold.train) | set(fold.test)
     user = fold.within["user"]
@@ -190,6 +203,68 @@ def _threshold_samples(
     }
     extra = select_samples(index, masks=masks, time_subsample=time_subsample)
     return Samples.concat([val, extra])
+
+
+def _threshold_mode(ev: Any) -> str:
+    mode = str(ev.get("threshold_on", "inner"))
+    if mode not in THRESHOLD_ON:
+        raise ValueError(
+            f"eval.threshold_on must be one of {', '.join(THRESHOLD_ON)}, got {mode!r}"
+        )
+    return mode
+
+
+def _outside_ids(index: Any, fold: Any) -> list[str]:
+    """Recordings outside a fold to calibrate on: the fold user's, else any (never test ones)."""
+    used = set(fold.train) | set(fold.test)
+    user = (fold.within or {}).get("user")
+    return [
+        r.id
+        for r in index.recordings
+        if r.id not in used and (user is None or r.column("user") == user)
+    ]
+
+
+def _calibrate_fold(
+    clf: GripClassifier,
+    plan: FoldPlan,
+    fold: Any,
+    train: Samples,
+    val: Samples,
+    *,
+    policy: PolicyConfig,
+    timing: TimingConfig,
+    trainer: Mapping[str, Any],
+) -> Calibration:
+    """The fold's capped threshold, chosen as ``eval.threshold_on`` says."""
+    cfg, index = plan.cfg, plan.index
+    ev = cfg.eval
+    cap = float(ev.max_early_release)
+    mode = _threshold_mode(ev)
+    if mode == "inner" and plan.split.level == "recording":
+        seed = int(cfg.seed)
+        refit = make_refit(clf.spec, index, train, val, seed=seed, trainer=trainer)
+        train_ids = side_ids(index, train, val)
+        return calibrate_threshold(
+            index,
+            train_ids=train_ids,
+            fitted=clf,
+            refit=refit,
+            outside_ids=_outside_ids(index, fold),
+            handovers=plan.handovers,
+            policy=policy,
+            timing=timing,
+            cap=cap,
+            config=CalibrationConfig(**_plain(ev.get("calibration") or {})),
+            seed=seed + int(fold.index),
+        )
+    # Frame-level splits: a recording is on both sides of the fold, so no replay is held out;
+    # the threshold comes from the fold's (guarded) validation frames.
+    tval = _threshold_samples(index, fold, val, ev, int(cfg.data.get("time_subsample", 1)))
+    if not len(tval):
+        return Calibration(0.5, "none", note="no validation frames: threshold 0.5")
+    thr = capped_threshold(tval.labels(index), clf.predict_samples(index, tval), cap)
+    return Calibration(float(thr), "val" if mode != "val+same_user" else mode)
 
 
 def _release_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -226,6 +301,7 @@ class FoldPlan:
             )
         metas = {r.id: read_meta(self.path / r.row.path) for r in self.index.recordings}
         self.events = {i: m.get("events") or {} for i, m in metas.items()}
+        self.handovers = {r.id: handover_of(r, self.events[r.id]) for r in self.index.recordings}
         self.synthetic = any(m.get("synthetic") for m in metas.values())
 
     def __iter__(self) -> Any:
@@ -251,6 +327,17 @@ class FoldPlan:
             yield f, dm.fold, train, val, test
 
 
+def timing_config(timing: Any) -> TimingConfig:
+    """``eval.timing`` of a config as a :class:`TimingConfig` (missing keys: the defaults)."""
+    d = TimingConfig()
+    return TimingConfig(
+        tolerance_s=float(timing.get("tolerance_s", d.tolerance_s)),
+        grip_established_s=float(timing.get("grip_established_s", d.grip_established_s)),
+        early_tolerance_s=float(timing.get("early_tolerance_s", d.early_tolerance_s)),
+        late_bound_s=float(timing.get("late_bound_s", d.late_bound_s)),
+    )
+
+
 def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """Fit and evaluate ``cfg.model`` on every fold of ``cfg.split`` of ``cfg.data``."""
     out = Path(output_dir)
@@ -264,18 +351,15 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
         min_wait_s=float(ev.policy.min_wait_s),
         period_s=float(ev.policy.period_s),
     )
-    timing = TimingConfig(
-        tolerance_s=float(ev.timing.tolerance_s),
-        grip_established_s=float(ev.timing.grip_established_s),
-    )
+    timing = timing_config(ev.timing)
     plan = FoldPlan(cfg, spec)
     index, split = plan.index, plan.split
     tb = _Writer(out / "tensorboard" if cfg.logger.get("enabled", True) else None)
     users_col = index.column("user")
-    events = plan.events
     fold_rows: list[dict[str, Any]] = []
     pred_rows: list[tuple[Any, ...]] = []
     release_rows: list[dict[str, Any]] = []
+    calibration_rows: list[dict[str, Any]] = []
     trainer = _plain(cfg.trainer)
     for f, fold, train, val, test in plan:
         clf = GripClassifier(spec, index.layout, seed=seed)
@@ -287,16 +371,17 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             log_name=f"fold{f}",
             trainer=trainer,
         )
-        tval = _threshold_samples(index, fold, val, ev, int(cfg.data.get("time_subsample", 1)))
-        if len(tval):
-            threshold = capped_threshold(
-                tval.labels(index), clf.predict_samples(index, tval), float(ev.max_early_release)
-            )
-        else:
-            threshold = 0.5
-        res, p, rel = _evaluate_fold(
-            clf, index, test, threshold, policy, timing, users_col[test.rec], events
+        t0 = time.perf_counter()
+        cal = _calibrate_fold(
+            clf, plan, fold, train, val, policy=policy, timing=timing, trainer=trainer
         )
+        calibration_s = time.perf_counter() - t0
+        threshold = cal.threshold
+        res, p, rel = _evaluate_fold(
+            clf, index, test, threshold, policy, timing, users_col[test.rec], plan.handovers
+        )
+        for r in rel:
+            r["fold_name"] = fold.name
         y = test.labels(index)
         row = {
             "fold": f,
@@ -306,14 +391,18 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             "n_val": len(val),
             "n_test": len(test),
             "threshold_capped": threshold,
+            "calibration": {k: v for k, v in cal.to_dict().items() if k != "replays"},
+            "calibration_time_s": calibration_s,
             "train_time_s": info["train_time_s"],
             **{k: v for k, v in info.items() if k in ("epochs", "best_val_loss", "stopped_early")},
             **res,
             "release": _release_summary(rel),
             "release_at_0.5": _release_summary([r["at_0.5"] for r in rel]),
+            "events": event_summary(rel),
         }
         fold_rows.append(row)
         release_rows += [{"fold": f, **r} for r in rel]
+        calibration_rows += [{"fold": f, **r} for r in cal.replays]
         times = test.frame / index.fps
         ids = np.asarray(index.ids)[test.rec]
         pred_rows += list(
@@ -328,6 +417,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
     metrics = _aggregate(cfg, spec, split, plan.synthetic, fold_rows, release_rows)
     _write_predictions(out / PREDICTIONS_FILE, pred_rows)
     write_json_atomic(out / "release_timing.json", json_safe(release_rows))
+    write_json_atomic(out / "calibration.json", json_safe(calibration_rows))
     write_json_atomic(out / METRICS_FILE, json_safe(metrics))
     from omegaconf import OmegaConf
 
@@ -356,6 +446,14 @@ def _aggregate(
     agg["inference_ms_per_frame"] = _nanstats([f["inference_ms_per_frame"] for f in folds])[0]
     agg["release"] = _release_summary(release)
     agg["release_at_0.5"] = _release_summary([r["at_0.5"] for r in release])
+    cap = float(cfg.eval.max_early_release)
+    # What the safety gate judges: one outcome per test handover, pooled over the folds.
+    agg["events"] = event_summary(release, cap=cap)
+    agg["events_at_0.5"] = event_summary(
+        [r["at_0.5"] | {"fold": r["fold"], "fold_name": r.get("fold_name")} for r in release],
+        cap=cap,
+    )
+    agg["calibration_time_s"] = float(sum(f.get("calibration_time_s", 0.0) for f in folds))
     per_user: dict[str, Any] = {}
     for u in sorted({u for f in folds for u in f["per_user"]}):
         per_user[u] = {
@@ -379,7 +477,10 @@ def _aggregate(
         "seed": int(cfg.seed),
         "window": {"k": spec.k, "stride": spec.stride},
         "max_early_release": float(cfg.eval.max_early_release),
+        "gate": str(cfg.eval.get("gate", "rate")),
         "policy": _plain(cfg.eval.policy),
+        "eval": _plain(cfg.eval),
+        "fold_names": [f["name"] for f in folds],
         "folds": folds,
         "aggregate": agg,
         "per_user": per_user,

@@ -63,8 +63,9 @@ def make_run(
     timing: list[dict[str, Any]] | None = None,
     recordings: list[str] | None = None,
     overrides: list[str] | None = None,
+    events: list[str] | None = None,
 ) -> Path:
-    """A run folder as gripnet-train writes it.
+    """A run folder as gripnet-train writes it (``events``: each replay's per-handover grade).
 
     ``folds`` items: ``{"user", "at_0.5": (acc, er, nr), "capped": (acc, er, nr), "threshold"}``.
     """
@@ -131,6 +132,7 @@ def make_run(
                 "minus_release_s": -0.5 + i,
                 "minus_contact_s": 0.5 + i,
                 "outcome": "safe_early" if i == 0 else "late",
+                "event": (events or ["success"] * len(recordings))[i],
                 "at_0.5": {
                     "predicted_s": 1.0,
                     "minus_release_s": -0.5,
@@ -360,7 +362,7 @@ def test_no_qualifying_model_gives_a_null_winner_with_the_reason():
     assert "lowest: b" in w["reason"] and "no model is recommended" in w["reason"]
     none = choose_winner(rows, rule="capped", split="gesture", cap=0.01, synthetic=False)
     assert none["winner"] is None and "no run of the 'gesture' split" in none["reason"]
-    nan = choose_winner([_row("n", 0.9, math.nan)], split="location", cap=0.01, synthetic=False)
+    nan = choose_winner([_row("n", 0.9, math.nan)], rule="capped", split="location", cap=0.01, synthetic=False)
     assert nan["winner"] is None and "undefined" in nan["candidates"][0]["why"]
 
 
@@ -395,7 +397,7 @@ def test_report_writes_csv_winner_pngs_and_html(tmp_path, capsys):
     )
     recs = [r.id for r in DatasetFolder(ds).rows]
     sweep = tmp_path / "sweep"
-    make_run(sweep / "0_svm_location", dataset=ds, recordings=recs[:2])
+    make_run(sweep / "0_svm_location", dataset=ds, recordings=recs[:2], events=["early", "success"])
     make_run(
         sweep / "1_random_forest_location",
         model="random_forest",
@@ -450,7 +452,9 @@ def test_report_writes_csv_winner_pngs_and_html(tmp_path, capsys):
     w = _strict_json(rep / "winner.json")
     assert w["winner"]["model"] == "random_forest" and w["synthetic"] is True
     assert w["winner"]["run_dir"] == str(sweep / "1_random_forest_location")
-    assert w["rule_name"] == "capped" and w["split"] == "location" and w["cap"] == 0.01
+    assert w["rule_name"] == "events" and w["split"] == "location" and w["cap"] == 0.01
+    svm = next(c for c in w["candidates"] if c["model"] == "svm")
+    assert not svm["qualifies"] and "1/2 handovers early" in svm["why"]
     assert w["winner"]["models_saved"] is False and "save_models=true" in w["winner"]["export_note"]
     page = (rep / "report.html").read_text()
     assert "SYNTHETIC DATA" in page and "not comparable with the paper" in page

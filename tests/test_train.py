@@ -69,7 +69,12 @@ def test_same_seed_same_numbers_and_every_model_sees_one_split(labelled_dataset,
     b = run_experiment(
         _cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "b"
     )
-    timing = ("train_time_s", "train_time_s_per_fold", "inference_ms_per_frame")
+    timing = (
+        "train_time_s",
+        "train_time_s_per_fold",
+        "inference_ms_per_frame",
+        "calibration_time_s",
+    )
     strip = lambda m: {k: v for k, v in m["aggregate"].items() if k not in timing}  # noqa: E731
     assert strip(a) == strip(b)
     assert a["aggregate"]["accuracy"] == b["aggregate"]["accuracy"]

@@ -16,9 +16,16 @@ Prints the model x split comparison table and writes into OUT (default SWEEP_DIR
 comparison.csv, winner.json, accuracy_by_model_split.png, probability_traces.png,
 guess_ratio.png / demo_length.png (when the sweep holds those experiments) and report.html.
 
+Runs of one split must also share their folds and eval settings (cap, gate, policy, timing,
+calibration) to be ranked.
+
 Winner rules (--rule):
-  capped  (default) highest mean test accuracy on --split at the capped threshold, among
-          models whose mean test early-release rate at that threshold is <= --cap
+  events  (default) every test recording of every fold replayed through the release policy at
+          the capped threshold and graded once per handover, pooled over folds: a model
+          qualifies when its pooled early-release rate (--gate rate, default) or its upper
+          95 % bound (--gate bound) is <= --cap; the highest per-handover success rate wins
+  capped  frame level: highest mean test accuracy at the capped threshold, among models whose
+          mean test frame early-release rate at that threshold is <= --cap
   at_0.5  the same at the fixed 0.5 threshold
 No qualifying model gives winner null with the reason: the report never picks one silently.
 """
@@ -49,6 +56,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="early-release cap, a fraction (default: the runs' eval.max_early_release)",
     )
     p.add_argument(
+        "--gate",
+        choices=("rate", "bound"),
+        help="events rule: judge the pooled early-release rate or its upper 95 %% bound "
+        "(default: the runs' eval.gate)",
+    )
+    p.add_argument(
         "--region",
         action="append",
         metavar="REGION",
@@ -70,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
         rule=args.rule,
         split=args.split,
         cap=args.cap,
+        gate=args.gate,
         regions=args.region,
         n_traces=args.traces,
     )

@@ -127,7 +127,10 @@ def _train(args: argparse.Namespace) -> int:
     print(f"trained   {w.name} {s['version']}: {s['model']} ({s['why']})")
     for c in s["candidates"]:
         print(
-            f"          {c['model']:<14} unseen locations: {100 * c['location_accuracy']:.1f} % right, {100 * c['location_early_release']:.2f} % too early"
+            f"          {c['model']:<14} unseen locations: {100 * c['location_success']:.1f} % of "
+            f"{c['location_handovers']} handovers released well, {100 * c['location_early_release']:.2f} % "
+            f"too early (upper 95 % bound {100 * c['location_early_upper95']:.1f} %), "
+            f"{100 * c['location_accuracy']:.1f} % of frames right"
         )
     print(f"latest    {w.models / 'latest'} -> {s['version']}")
     for a in s["advice"]:

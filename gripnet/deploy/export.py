@@ -3,10 +3,12 @@ artifact with its manifest.
 
 The scope of the refit is the run's whole dataset, or one worker's recordings with
 ``worker``. A validation part of whole recordings (the run's ``data.val_fraction``, seeded) is
-held back from fitting: torch nets early-stop on it, and the operating threshold is chosen on
-it with the fitted model itself -- the lowest threshold whose early-release rate there stays
-under the run's ``eval.max_early_release`` -- so the threshold in the manifest belongs to the
-model in the file. Nothing is written until every file has been loaded back through
+held back from fitting, and torch nets early-stop on it. The operating threshold is chosen the
+way the run chose its evaluated one (``eval.threshold_on``): by default grouped inner
+validation on whole-recording replays of the scope (leave one location out, else one
+recording; :mod:`gripnet.replays`) -- the lowest threshold whose pooled per-handover
+early-release rate there stays within the run's ``eval.max_early_release``; with the frame
+rules of older runs, on the validation recordings' frames with the fitted model. Nothing is written until every file has been loaded back through
 :func:`~gripnet.deploy.loader.load_classifier` and gives the in-memory model's probabilities.
 """
 
@@ -177,6 +179,56 @@ def _write_sklearn(clf: GripClassifier, folder: Path) -> tuple[dict[str, str], d
     return {"joblib": FILE_NAMES["joblib"]}, info
 
 
+def _calibrate_scope(
+    cfg: Any,
+    clf: GripClassifier,
+    index: DatasetIndex,
+    data_path: Path,
+    train: Samples,
+    val: Samples | None,
+    trainer: dict[str, Any],
+    seed: int,
+) -> Any:
+    """The deployed threshold by the rule the run's folds used (``eval.threshold_on=inner``)."""
+    from omegaconf import OmegaConf
+
+    from gripnet.control.policy import PolicyConfig
+    from gripnet.evaluation.calibration import CalibrationConfig
+    from gripnet.experiment import timing_config
+    from gripnet.recording import read_meta
+    from gripnet.replays import calibrate_threshold, handover_of, make_refit, side_ids
+
+    ev = cfg.eval
+    ids = side_ids(index, train, val)
+    handovers = {
+        r: handover_of(
+            index.recordings[index.position(r)],
+            read_meta(data_path / index.recordings[index.position(r)].row.path).get("events") or {},
+        )
+        for r in ids
+    }
+    pol = OmegaConf.to_container(ev.policy, resolve=True)
+    return calibrate_threshold(
+        index,
+        train_ids=ids,
+        fitted=clf,
+        refit=make_refit(clf.spec, index, train, val, seed=seed, trainer=trainer),
+        outside_ids=[],
+        handovers=handovers,
+        policy=PolicyConfig(
+            k_consecutive=int(pol["k_consecutive"]),
+            min_wait_s=float(pol["min_wait_s"]),
+            period_s=float(pol["period_s"]),
+        ),
+        timing=timing_config(ev.timing),
+        cap=float(ev.max_early_release),
+        config=CalibrationConfig(
+            **OmegaConf.to_container(ev.get("calibration") or {}, resolve=True)
+        ),
+        seed=seed,
+    )
+
+
 def export_model(
     source: str | os.PathLike[str],
     out: str | os.PathLike[str],
@@ -223,9 +275,20 @@ def export_model(
     clf.fit(index, train, val, trainer=trainer_cfg)
     cap = float(cfg.eval.max_early_release)
     validation: dict[str, Any] = {"recordings": [index.recordings[p].id for p in val_recs]}
-    if val is not None and len(val):
+    # Runs from before eval.threshold_on chose their threshold on validation frames.
+    mode = str(cfg.eval.get("threshold_on", "val"))
+    if mode == "inner":
+        cal = _calibrate_scope(cfg, clf, index, data_path, train, val, trainer_cfg, seed)
+        threshold = cal.threshold
+        chosen_on = (
+            f"whole-recording replays of the export's scope ({cal.method} left out in turn), "
+            "pooled per-handover early-release rate within the cap"
+        )
+        validation["calibration"] = cal.to_dict()
+    elif val is not None and len(val):
         yv, pv = val.labels(index), clf.predict_samples(index, val)
         threshold = capped_threshold(yv, pv, cap)
+        chosen_on = "the validation recordings' frames, with this model"
         validation |= {
             "n_samples": len(val),
             "at_0.5": classification_metrics(yv, pv, 0.5),
@@ -233,6 +296,7 @@ def export_model(
         }
     else:
         threshold = 0.5
+        chosen_on = "nothing (one recording in scope)"
         validation["note"] = "one recording in scope: no validation part, threshold 0.5"
     span = window_span(spec.k, spec.stride)
     check = _spans(index, val if val is not None and len(val) else train, span, 256)
@@ -273,7 +337,8 @@ def export_model(
             "threshold": float(threshold),
             "threshold_rule": {
                 "max_early_release": cap,
-                "chosen_on": "the validation recordings, with this model",
+                "chosen_on": chosen_on,
+                "threshold_on": mode,
             },
             "policy": OmegaConf.to_container(cfg.eval.policy, resolve=True),
             "class_names": list(CLASS_NAMES),

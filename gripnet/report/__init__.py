@@ -86,9 +86,10 @@ def build_report(
     sweep_dir: str | os.PathLike[str],
     out: str | os.PathLike[str] | None = None,
     *,
-    rule: str = "capped",
+    rule: str = "events",
     split: str = "location",
     cap: float | None = None,
+    gate: str | None = None,
     regions: Sequence[str] | None = None,
     n_traces: int = 4,
 ) -> ReportResult:
@@ -107,7 +108,12 @@ def build_report(
         else (cap if cap is not None else math.nan)
     )
     win = winner.choose_winner(
-        rows, rule=rule, split=split, cap=judge_cap, synthetic=sweep.synthetic
+        rows,
+        rule=rule,
+        split=split,
+        cap=judge_cap,
+        synthetic=sweep.synthetic,
+        gate=winner.resolve_gate(sweep.runs, split, gate),
     )
     win["sweep_dir"] = str(root.resolve())
     if isinstance(judge_cap, float) and math.isnan(judge_cap):

@@ -414,12 +414,40 @@ def collect(
     return Sweep(root=root, runs=runs, missing=missing, curves=curves, warnings=warnings)
 
 
+def _fold_names(run: Run) -> list[str]:
+    names = run.metrics.get("fold_names")
+    if names is None:
+        names = [str(f.get("name", f.get("fold"))) for f in run.folds]
+    return sorted(str(n) for n in names)
+
+
+def _flat(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, Mapping):
+            out |= _flat(v, f"{prefix}{k}.")
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _eval_settings(run: Run) -> dict[str, Any] | None:
+    """A run's ``eval`` block, flattened (None where neither metrics nor config has one)."""
+    ev = run.metrics.get("eval")
+    if ev is None and run.config:
+        ev = run.config.get("eval")
+    return _flat(ev) if isinstance(ev, Mapping) else None
+
+
 def check_comparable(runs: Sequence[Run]) -> None:
-    """Refuse runs that did not read the same data and, per split kind, the same split.
+    """Refuse runs that did not read the same data and, per split kind, the same split,
+    the same folds of it and the same evaluation settings.
 
     Every model of a sweep must see the same folds (DESIGN.md, "Identical splits"); a split
     hash that differs between two runs of one kind means they were scored on different test
-    sets, and a table putting them side by side would mislead.
+    sets, and a table putting them side by side would mislead. Runs of one split restricted
+    to different folds (``folds=``), or graded with another cap, policy or timing, answer
+    other questions: their pooled per-handover rates are not comparable either.
     """
 
     def fmt(r: Run, key: str) -> str:
@@ -448,4 +476,21 @@ def check_comparable(runs: Sequence[Run]) -> None:
                 f"{fmt(ref, 'split_hash')} vs {fmt(r, 'split_hash')}; every model must read the "
                 "same saved split (re-run them with one dataset and one split config; for "
                 "known_blocked, split.guard_s and split.window must match too)"
+            )
+        if _fold_names(r) != _fold_names(ref):
+            a, b = set(_fold_names(ref)), set(_fold_names(r))
+            raise ReportError(
+                f"runs of the {r.split!r} split were scored on different folds: {ref.rel} "
+                f"({len(a)} folds) vs {r.rel} ({len(b)} folds; "
+                f"{len(a - b)} missing, {len(b - a)} extra, e.g. {sorted(a ^ b)[:2]}); a pooled "
+                "per-handover rate over other folds is another test: run every model on the "
+                "same folds (the same `folds=` override, or none)"
+            )
+        ea, eb = _eval_settings(ref), _eval_settings(r)
+        if ea is not None and eb is not None and ea != eb:
+            diff = sorted(k for k in set(ea) | set(eb) if ea.get(k) != eb.get(k))
+            raise ReportError(
+                f"runs of the {r.split!r} split were evaluated with different eval settings "
+                f"({', '.join(f'eval.{k}: {ea.get(k)!r} vs {eb.get(k)!r}' for k in diff)}; "
+                f"{ref.rel} vs {r.rel}); re-run them with one eval block to rank them"
             )

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from gripnet.evaluation.events import event_summary, trials_to_certify
 from gripnet.report.collect import Run, split_sort_key, write_text_atomic
 
 #: Outcomes of a replayed release (gripnet.evaluation.timing.OUTCOMES), in table order.
@@ -66,6 +67,9 @@ class ComparisonRow:
     validation early-release rate stays under the run's cap ``cap``); the others at 0.5.
     Release timing is the capped threshold's replay through the release policy (the deployed
     operating point), over test recordings: ``timing_err_s`` = predicted - commanded release.
+    ``events_*`` are those replays graded once per handover and pooled over every fold (what
+    the safety gate judges): rates, the one-sided upper 95 % bound of the early rate and the
+    fold with the highest early rate.
     """
 
     label: str
@@ -99,6 +103,18 @@ class ComparisonRow:
     on_time_rate: float
     late_rate: float
     never_rate: float
+    events_n: int
+    events_early: int
+    events_early_rate: float
+    events_early_upper95: float
+    events_success_rate: float
+    events_late_rate: float
+    events_no_release_rate: float
+    events_worst_fold: str
+    events_worst_fold_early_rate: float
+    events_worst_fold_n: int
+    release_minus_ready_p50_s: float
+    trials_to_certify: int
     train_time_s: float
     train_time_s_per_fold: float
     inference_ms_per_frame: float
@@ -142,6 +158,8 @@ def timing_records(run: Run, which: str = "capped") -> list[dict[str, Any]] | No
                     "minus_release_s",
                     "minus_contact_s",
                     "outcome",
+                    "event",
+                    "fold_name",
                 )
             }
             for r in rows
@@ -209,6 +227,8 @@ def comparison_row(run: Run) -> ComparisonRow:
         if folds
         else _num(_get(agg, "capped", "threshold"))
     )
+    ev = _events(run, rows)
+    worst = ev.get("worst_fold") or {}
     return ComparisonRow(
         label=run.label or run.model,
         model=run.model,
@@ -241,6 +261,18 @@ def comparison_row(run: Run) -> ComparisonRow:
         on_time_rate=tm["on_time"],
         late_rate=tm["late"],
         never_rate=tm["never"],
+        events_n=int(ev.get("n") or 0),
+        events_early=int((ev.get("counts") or {}).get("early") or 0),
+        events_early_rate=_num(_get(ev, "rates", "early")),
+        events_early_upper95=_num(ev.get("early_upper95")),
+        events_success_rate=_num(_get(ev, "rates", "success")),
+        events_late_rate=_num(_get(ev, "rates", "late")),
+        events_no_release_rate=_num(_get(ev, "rates", "no_release")),
+        events_worst_fold=str(worst.get("name") or worst.get("fold") or ""),
+        events_worst_fold_early_rate=_num(worst.get("early_rate")),
+        events_worst_fold_n=int(worst.get("n") or 0),
+        release_minus_ready_p50_s=_num(_get(ev, "release_minus_ready_s", "p50")),
+        trials_to_certify=int(trials_to_certify(run.cap) or 0) if run.cap is not None else 0,
         train_time_s=_num(agg.get("train_time_s")),
         train_time_s_per_fold=_num(agg.get("train_time_s_per_fold")),
         inference_ms_per_frame=infer[0],
@@ -250,6 +282,16 @@ def comparison_row(run: Run) -> ComparisonRow:
         synthetic=run.synthetic,
         run_dir=str(run.dir),
     )
+
+
+def _events(run: Run, rows: Sequence[Mapping[str, Any]] | None) -> dict[str, Any]:
+    """The run's pooled per-handover summary: from ``metrics.json``, else from its replays."""
+    ev = (run.metrics.get("aggregate") or {}).get("events")
+    if ev:
+        return dict(ev)
+    if rows and any(r.get("event") is not None for r in rows):
+        return event_summary(rows, cap=run.cap)
+    return {}
 
 
 def comparison_rows(runs: Iterable[Run]) -> list[ComparisonRow]:
@@ -286,6 +328,13 @@ PRINT_COLUMNS: tuple[tuple[str, Any], ...] = (
     ("model", lambda r: r.label),
     ("split", lambda r: r.split),
     ("folds", lambda r: str(r.n_folds)),
+    ("handovers", lambda r: str(r.events_n)),
+    ("ev early%", lambda r: pct(r.events_early_rate)),
+    ("ub95%", lambda r: pct(r.events_early_upper95)),
+    ("worst fold%", lambda r: pct(r.events_worst_fold_early_rate)),
+    ("ev success%", lambda r: pct(r.events_success_rate)),
+    ("ev late%", lambda r: pct(r.events_late_rate)),
+    ("ev norel%", lambda r: pct(r.events_no_release_rate)),
     ("acc% @0.5", lambda r: pct(r.accuracy, r.accuracy_std)),
     ("early% @0.5", lambda r: pct(r.early_release_rate, r.early_release_rate_std)),
     ("norel% @0.5", lambda r: pct(r.no_release_rate, r.no_release_rate_std)),
@@ -314,9 +363,21 @@ def format_comparison(rows: Sequence[ComparisonRow]) -> str:
     out = [line(header), line(["-" * w for w in widths]), *(line(b) for b in body)]
     caps = sorted({r.cap for r in rows if not math.isnan(r.cap)})
     cap_text = ", ".join(pct(c) for c in caps) or "n/a"
+    certify = sorted({r.trials_to_certify for r in rows if r.trials_to_certify})
     out.append(
-        "mean±std over folds; early = hold frames classified release; norel = release frames "
-        f"classified hold; capped = threshold chosen on validation for early <= {cap_text} %; "
+        "handovers = test recordings replayed through the release policy at the capped "
+        "threshold, pooled over folds; ev early/success/late/norel = per-handover outcomes; "
+        "ub95 = one-sided upper 95 % (Clopper-Pearson) bound of the early rate; worst fold = "
+        "the fold with the highest early rate"
+        + (
+            f"; certifying the cap needs {', '.join(map(str, certify))} handovers with none early"
+            if certify
+            else ""
+        )
+    )
+    out.append(
+        "frame level: mean±std over folds; early = hold frames classified release; norel = release frames "
+        f"classified hold; capped = threshold chosen on calibration replays for early <= {cap_text} %; "
         "rel-cmd = predicted - commanded release (capped threshold, mean±std over released "
         "test recordings)"
     )

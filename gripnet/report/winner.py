@@ -1,12 +1,16 @@
 """Choose the model to export under a stated rule, or say why none qualifies.
 
-Early release drops the object on the worker, so a model is only a candidate when its test
-early-release rate stays within the cap; among candidates the most accurate wins. Which
-threshold the rule reads matters: every run chose, on validation, a *capped* threshold whose
-validation early-release rate is within ``max_early_release``, and that is the operating point
-the controller would deploy. The default rule therefore judges the capped threshold's *test*
-numbers: whether the cap chosen on validation held on unseen data, and what accuracy is left.
-The rule ``at_0.5`` judges the fixed 0.5 threshold instead (the paper's classifier output).
+Early release drops the object on the worker, so a model is only a candidate when it stays
+within the cap. The default rule ``events`` judges what the robot does: every test recording
+of every fold replayed whole through the release policy at the run's capped threshold (chosen
+on calibration replays the test never saw), one outcome per handover, pooled over the folds.
+A model qualifies when its pooled early-release rate is within the cap (``gate: rate``), or
+when the one-sided upper 95 % bound of that rate is (``gate: bound``, which needs about
+3 / cap handovers with none early); among candidates the highest per-handover success rate
+wins, then the higher frame accuracy at the capped threshold. A fold mean of frame-level rates
+lets one bad fold hide behind good ones, so the frame rules are kept only for comparison with
+older reports: ``capped`` (mean test frame early-release rate at the capped threshold) and
+``at_0.5`` (the same at the paper's fixed 0.5).
 
 No candidate means no winner (``winner: null`` with the reason): a report never picks a model
 that broke the cap just because it was the least bad.
@@ -22,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.atomic import write_json_atomic
+from gripnet.evaluation.events import GATES, upper_bound
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
 
@@ -38,11 +43,23 @@ class Rule:
     early_release: str
     description: str
 
-    def text(self, split: str, cap: float) -> str:
-        return self.description.format(split=split, cap=pct(cap, digits=2))
+    def text(self, split: str, cap: float, gate: str = "rate") -> str:
+        gate_text = " (its upper 95 % bound)" if gate == "bound" else ""
+        return self.description.format(split=split, cap=pct(cap, digits=2), gate_text=gate_text)
 
 
 RULES: dict[str, Rule] = {
+    "events": Rule(
+        "events",
+        "capped",
+        "events_success_rate",
+        "events_early_rate",
+        "highest per-handover success rate on unseen {split} (every test recording of every "
+        "fold replayed through the release policy at the capped threshold, pooled), among "
+        "models whose pooled early-release rate{gate_text} is <= {cap} %; ties go to the higher "
+        "frame accuracy at the capped threshold, then the lower early-release rate, then the "
+        "faster inference",
+    ),
     "capped": Rule(
         "capped",
         "capped",
@@ -63,7 +80,7 @@ RULES: dict[str, Rule] = {
         "rate, then the faster inference",
     ),
 }
-DEFAULT_RULE = "capped"
+DEFAULT_RULE = "events"
 DEFAULT_SPLIT = "location"
 
 
@@ -93,6 +110,38 @@ def resolve_cap(runs: Sequence[Run], split: str, cap: float | None) -> float:
     return caps.pop()
 
 
+def resolve_gate(runs: Sequence[Run], split: str, gate: str | None) -> str:
+    """``gate`` if given, else the ``eval.gate`` every run of ``split`` states (default rate)."""
+    if gate is not None:
+        if gate not in GATES:
+            raise ReportError(f"--gate must be one of {', '.join(GATES)}, got {gate!r}")
+        return gate
+    gates = {str(r.metrics.get("gate", "rate")) for r in runs if r.split == split}
+    if len(gates) > 1:
+        raise ReportError(
+            f"runs of the {split!r} split state different eval.gate values ({sorted(gates)}); "
+            "pass --gate"
+        )
+    return gates.pop() if gates else "rate"
+
+
+def _event_gate(row: ComparisonRow, cap: float, gate: str) -> tuple[bool, str]:
+    n, early = row.events_n, row.events_early
+    if n == 0:
+        return False, "no per-handover replay in this run (older run, or no test recording)"
+    bound = row.events_early_upper95
+    if math.isnan(bound):
+        bound = upper_bound(early, n)
+    what = (
+        f"{early}/{n} handovers early ({pct(early / n, digits=2)} %, upper 95 % bound "
+        f"{pct(bound, digits=2)} %, worst fold {pct(row.events_worst_fold_early_rate, digits=1)} %)"
+    )
+    value, label = (early / n, "pooled rate") if gate == "rate" else (bound, "upper bound")
+    if value <= cap + 1e-12:
+        return True, f"{what}: {label} <= cap {pct(cap, digits=2)} %"
+    return False, f"{what}: {label} > cap {pct(cap, digits=2)} %"
+
+
 def choose_winner(
     rows: Sequence[ComparisonRow],
     *,
@@ -100,16 +149,23 @@ def choose_winner(
     split: str = DEFAULT_SPLIT,
     cap: float,
     synthetic: bool,
+    gate: str = "rate",
 ) -> dict[str, Any]:
     """The winner record (``winner.json``'s content) for the runs of ``split`` in ``rows``."""
     if rule not in RULES:
         raise ReportError(f"unknown rule {rule!r}; expected one of {', '.join(RULES)}")
+    if gate not in GATES:
+        raise ReportError(f"unknown gate {gate!r}; expected one of {', '.join(GATES)}")
     r = RULES[rule]
     cands = [row for row in rows if row.split == split]
     table = []
     for row in cands:
         acc, er = getattr(row, r.accuracy), getattr(row, r.early_release)
-        if math.isnan(er):
+        if rule == "events":
+            ok, why = _event_gate(row, cap, gate)
+            if ok and math.isnan(acc):
+                ok, why = False, "success rate undefined"
+        elif math.isnan(er):
             ok, why = False, "early-release rate undefined (no hold frame in the test data)"
         elif math.isnan(acc):
             ok, why = False, "accuracy undefined"
@@ -120,11 +176,13 @@ def choose_winner(
         table.append((row, ok, why))
     qualified = [(row, why) for row, ok, why in table if ok]
 
-    def key(item: tuple[ComparisonRow, str]) -> tuple[float, float, float, str]:
+    def key(item: tuple[ComparisonRow, str]) -> tuple[float, float, float, float, str]:
         row = item[0]
         infer = row.inference_ms_per_frame
+        second = -row.accuracy_capped if rule == "events" else 0.0
         return (
             -getattr(row, r.accuracy),
+            second if not math.isnan(second) else math.inf,
             getattr(row, r.early_release),
             infer if not math.isnan(infer) else math.inf,
             row.label,
@@ -140,7 +198,13 @@ def choose_winner(
             key=lambda row: getattr(row, r.early_release),
             default=None,
         )
-        reason = f"no model's test early-release rate is within the cap {pct(cap, digits=2)} %"
+        what = (
+            "pooled per-handover early-release rate"
+            + (" (upper 95 % bound)" if gate == "bound" and rule == "events" else "")
+            if rule == "events"
+            else "test early-release rate"
+        )
+        reason = f"no model's {what} is within the cap {pct(cap, digits=2)} %"
         if best is not None:
             reason += (
                 f" (lowest: {best.label}, {pct(getattr(best, r.early_release), digits=2)} %); "
@@ -149,20 +213,23 @@ def choose_winner(
     else:
         row = sorted(qualified, key=key)[0][0]
         models = Path(row.run_dir) / "models"
+        frame_acc = "accuracy_capped" if r.threshold == "capped" else "accuracy"
+        frame_er = "early_release_rate_capped" if r.threshold == "capped" else "early_release_rate"
         winner = {
             "model": row.model,
             "label": row.label,
             "run_dir": row.run_dir,
-            "accuracy": _f(getattr(row, r.accuracy)),
-            "accuracy_std": _f(getattr(row, f"{r.accuracy}_std")),
-            "early_release_rate": _f(getattr(row, r.early_release)),
-            "early_release_rate_std": _f(getattr(row, f"{r.early_release}_std")),
+            "accuracy": _f(getattr(row, frame_acc)),
+            "accuracy_std": _f(getattr(row, f"{frame_acc}_std")),
+            "early_release_rate": _f(getattr(row, frame_er)),
+            "early_release_rate_std": _f(getattr(row, f"{frame_er}_std")),
             "no_release_rate": _f(
                 row.no_release_rate_capped if r.threshold == "capped" else row.no_release_rate
             ),
             "threshold": "capped" if r.threshold == "capped" else 0.5,
             "mean_capped_threshold": _f(row.threshold_capped),
             "unsafe_early_release_rate": _f(row.unsafe_early_rate),
+            "events": _events_record(row),
             "n_folds": row.n_folds,
             "split_hash": row.split_hash,
             "models_saved": models.is_dir() and any(models.iterdir()),
@@ -173,8 +240,9 @@ def choose_winner(
                 "save_models=true (same config, same split hash) before exporting"
             )
     return {
-        "rule": r.text(split, cap),
+        "rule": r.text(split, cap, gate),
         "rule_name": r.name,
+        "gate": gate if rule == "events" else None,
         "split": split,
         "threshold": "capped" if r.threshold == "capped" else 0.5,
         "cap": cap,
@@ -192,6 +260,7 @@ def choose_winner(
                 "accuracy_capped": _f(row.accuracy_capped),
                 "early_release_rate_capped": _f(row.early_release_rate_capped),
                 "unsafe_early_release_rate": _f(row.unsafe_early_rate),
+                "events": _events_record(row),
                 "inference_ms_per_frame": _f(row.inference_ms_per_frame),
                 "qualifies": ok,
                 "why": why,
@@ -199,6 +268,23 @@ def choose_winner(
             for row, ok, why in table
         ],
         "synthetic": synthetic,
+    }
+
+
+def _events_record(row: ComparisonRow) -> dict[str, Any]:
+    return {
+        "n": row.events_n,
+        "early": row.events_early,
+        "early_rate": _f(row.events_early_rate),
+        "early_upper95": _f(row.events_early_upper95),
+        "success_rate": _f(row.events_success_rate),
+        "late_rate": _f(row.events_late_rate),
+        "no_release_rate": _f(row.events_no_release_rate),
+        "worst_fold": row.events_worst_fold or None,
+        "worst_fold_early_rate": _f(row.events_worst_fold_early_rate),
+        "worst_fold_n": row.events_worst_fold_n,
+        "release_minus_ready_p50_s": _f(row.release_minus_ready_p50_s),
+        "trials_to_certify": row.trials_to_certify or None,
     }
 
 

@@ -6,9 +6,12 @@
    settings.
 2. Run the model (or, with ``auto``, each candidate) on the worker's location split -- and
    the gesture split where there is one -- with the same code as ``gripnet-train``.
-3. Keep the model with the highest unseen-location accuracy at the capped operating point
-   among those whose early-release rate stays under the cap; when none does, the one with the
-   lowest early-release rate, and the report says so.
+3. Judge each model by the safety gate of ``gripnet report``: every unseen-location test
+   recording replayed through the release policy at the capped threshold (chosen on
+   calibration replays that the test never saw) and graded once per handover, pooled over the
+   folds. Keep the model with the highest per-handover success rate among those whose pooled
+   early-release rate (or its upper 95 % bound, ``eval.gate=bound``) is within the cap; when
+   none is, the one with the fewest early releases, and the report says so.
 4. Refit it on all the worker's recordings (``gripnet export``'s code) into ``models/vN`` and
    only then point ``models/latest`` at it. A crash anywhere before that last step leaves
    ``latest`` where it was.
@@ -101,13 +104,28 @@ def _run(
     return run_experiment(cfg, out)
 
 
-def _score(metrics: dict[str, Any], cap: float) -> tuple[bool, float, float]:
-    capped = metrics["aggregate"]["capped"]
-    er = capped.get("early_release_rate")
-    acc = capped.get("accuracy")
-    er = 1.0 if er is None else float(er)
-    acc = 0.0 if acc is None else float(acc)
-    return er <= cap + 1e-12, acc, er
+def _score(metrics: dict[str, Any], cap: float) -> dict[str, Any]:
+    """One candidate's row: the event-level gate on unseen locations, frame accuracy beside."""
+    from gripnet.evaluation.events import passes_gate
+
+    agg = metrics["aggregate"]
+    ev = agg.get("events") or {}
+    ok, why = passes_gate(ev, cap, str(metrics.get("gate", "rate")))
+    rates = ev.get("rates") or {}
+
+    def num(v: Any, default: float) -> float:
+        return default if v is None or v != v else float(v)
+
+    return {
+        "qualifies": ok,
+        "why": why,
+        "location_handovers": int(ev.get("n") or 0),
+        "location_success": num(rates.get("success"), 0.0),
+        "location_early_release": num(rates.get("early"), 1.0),
+        "location_early_upper95": num(ev.get("early_upper95"), 1.0),
+        "location_worst_fold_early": num((ev.get("worst_fold") or {}).get("early_rate"), 1.0),
+        "location_accuracy": num((agg.get("capped") or {}).get("accuracy"), 0.0),
+    }
 
 
 def train_worker(
@@ -162,22 +180,34 @@ def train_worker(
     )  # the runs' cap
     table = []
     for c in candidates:
-        ok, acc, er = _score(results[f"{c}/location"], cfg_cap)
-        table.append(
-            {"model": c, "qualifies": ok, "location_accuracy": acc, "location_early_release": er}
-        )
+        table.append({"model": c, **_score(results[f"{c}/location"], cfg_cap)})
     qualified = [t for t in table if t["qualifies"]]
     if qualified:
-        best = max(qualified, key=lambda t: (t["location_accuracy"], -t["location_early_release"]))
+        best = max(
+            qualified,
+            key=lambda t: (
+                t["location_success"],
+                t["location_accuracy"],
+                -t["location_early_release"],
+            ),
+        )
         why = (
-            f"highest unseen-location accuracy ({100 * best['location_accuracy']:.1f} %) among models "
-            f"whose early-release rate stays under {100 * cfg_cap:g} %"
+            f"highest per-handover success on unseen locations ({100 * best['location_success']:.1f} % "
+            f"of {best['location_handovers']} replayed handovers) among models whose early releases "
+            f"stay within {100 * cfg_cap:g} % ({best['why']})"
         )
     else:
-        best = min(table, key=lambda t: (t["location_early_release"], -t["location_accuracy"]))
+        best = min(
+            table,
+            key=lambda t: (
+                t["location_early_release"],
+                -t["location_success"],
+                -t["location_accuracy"],
+            ),
+        )
         why = (
-            f"no model kept early releases under {100 * cfg_cap:g} % on unseen locations; this one "
-            f"had the fewest ({100 * best['location_early_release']:.1f} %). Record more demonstrations"
+            f"no model kept its replayed handovers on unseen locations within {100 * cfg_cap:g} % "
+            f"early releases; this one had the fewest ({best['why']}). Record more demonstrations"
         )
     progress(f"exporting {best['model']} as {version} ...")
     run_dir = runs / f"{best['model']}_location"

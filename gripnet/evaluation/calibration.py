@@ -1,0 +1,133 @@
+"""Choose the operating threshold on whole-recording replays that the judgement never sees.
+
+A threshold chosen on random frames of the one recording a model trained on does not transfer
+to an unseen grip location (it let 2-11 % early releases through on the synthetic ``paper``
+preset). It is chosen here the way the model will be judged: each calibration recording is
+replayed, whole, through the release policy by a model that did not train on it, and the
+threshold is the lowest one at which the pooled event-level early-release rate of those
+replays stays within the cap. Which recordings those are (grouped inner validation on the
+training side of a fold, or of an export's scope) is decided by :func:`inner_groups`:
+
+* leave one training location out, where the training side has two or more locations;
+* else leave one training recording out, where it has two or more recordings;
+* else (one training recording: most unseen-location folds of the paper's protocol) the model
+  fitted on it is replayed on the recordings of the same user outside the fold, never on the
+  fold's test recordings.
+
+For one replay, the policy releases early at threshold ``t`` exactly when some decision before
+``ready - tolerance`` closes a run of ``k`` consecutive decisions with P(release) >= ``t`` (and
+the minimum wait has passed), so each replay reduces to one number, the highest threshold at
+which it would still release early (:func:`early_threshold`), and the pooled rate at any
+threshold is a count over those numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gripnet.control.policy import PolicyConfig
+from gripnet.evaluation.events import EventConfig
+
+INNER_METHODS = ("location", "recording", "outside", "none")
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    """``eval.calibration``: where the threshold is chosen and how many inner fits it may cost."""
+
+    max_groups: int | None = None  # at most this many inner folds (seeded choice); None: all
+    min_threshold: float = 0.0  # never deploy a threshold below this
+
+    def __post_init__(self) -> None:
+        if self.max_groups is not None and self.max_groups < 1:
+            raise ValueError(f"eval.calibration.max_groups must be >= 1, got {self.max_groups}")
+        if not (0.0 <= self.min_threshold <= 1.0):
+            raise ValueError(
+                f"eval.calibration.min_threshold must be in [0, 1], got {self.min_threshold}"
+            )
+
+
+def early_threshold(
+    times_s: np.ndarray,
+    p_release: np.ndarray,
+    *,
+    ready_s: float | None,
+    contact_s: float | None,
+    policy: PolicyConfig,
+    events: EventConfig,
+) -> float:
+    """The highest threshold at which this replay would release early (``-inf``: at none).
+
+    ``ready_s`` None (labels that never switch to release): every decision counts, as any
+    release there is early.
+    """
+    t = np.asarray(times_s, dtype=np.float64)
+    p = np.asarray(p_release, dtype=np.float64)
+    k = policy.k_consecutive
+    if p.size < k:
+        return -math.inf
+    p = np.where(np.isfinite(p), p, -np.inf)  # an invalid decision is a hold and breaks a run
+    # Lowest probability of the k decisions ending at each position j >= k - 1.
+    run_min = np.lib.stride_tricks.sliding_window_view(p, k).min(axis=1)
+    end_t = t[k - 1 :]
+    eligible = np.ones(end_t.size, dtype=bool)
+    if ready_s is not None:
+        eligible &= end_t < ready_s - events.tolerance_s
+    if policy.min_wait_s > 0:
+        # The policy waits for a known contact; without one it never releases.
+        if contact_s is None:
+            return -math.inf
+        eligible &= end_t - contact_s >= policy.min_wait_s
+    if not eligible.any():
+        return -math.inf
+    return float(run_min[eligible].max())
+
+
+def threshold_for_cap(early: Sequence[float], cap: float, *, floor: float = 0.0) -> float:
+    """The lowest threshold whose pooled early-release rate over replays is within ``cap``.
+
+    ``early`` holds each replay's :func:`early_threshold`. With no replay the threshold cannot
+    be checked and stays 0.5. When no threshold up to 1 meets the cap the result lies above
+    the largest value (possibly above 1: the model then never releases, the safe failure).
+    """
+    e = np.sort(np.asarray(list(early), dtype=np.float64))[::-1]
+    if e.size == 0:
+        return max(0.5, floor)
+    allowed = math.floor(cap * e.size + 1e-9)
+    if allowed >= e.size or not math.isfinite(e[allowed]):
+        return float(floor)
+    return max(float(np.nextafter(e[allowed], np.inf)), float(floor))
+
+
+def inner_groups(
+    train_ids: Sequence[str],
+    locations: Sequence[object],
+    *,
+    max_groups: int | None = None,
+    seed: int = 0,
+) -> tuple[str, list[list[str]]]:
+    """The inner folds of a training side: ``(method, [held-out recording ids per fold])``.
+
+    ``locations`` holds each training recording's location (aligned with ``train_ids``).
+    ``method`` is ``location``, ``recording`` or ``outside`` (no inner fold is possible: the
+    caller replays recordings outside the fold). ``max_groups`` keeps a seeded subset.
+    """
+    ids = list(train_ids)
+    by_loc: dict[str, list[str]] = {}
+    for rid, loc in zip(ids, locations, strict=True):
+        by_loc.setdefault(str(loc), []).append(rid)
+    if len(by_loc) >= 2:
+        method, groups = "location", [by_loc[k] for k in sorted(by_loc)]
+    elif len(ids) >= 2:
+        method, groups = "recording", [[r] for r in sorted(ids)]
+    else:
+        return "outside", []
+    if max_groups is not None and len(groups) > max_groups:
+        rng = np.random.default_rng(seed)
+        keep = np.sort(rng.choice(len(groups), size=max_groups, replace=False))
+        groups = [groups[int(i)] for i in keep]
+    return method, groups

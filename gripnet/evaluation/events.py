@@ -1,0 +1,171 @@
+"""Per-handover (event-level) outcomes: what the robot does, judged once per handover.
+
+A frame-level early-release rate counts hold frames classified release; the robot does not act
+on frames but on a stream of decisions, and one early release drops the object. So a model is
+judged, like a safety engineer would judge it, by replaying each whole test recording through
+the release policy and grading the single release that results, against ``ready`` (the moment
+the receiver's grip is firm enough: the label rule's release moment on recorded data, the
+generator's truth in closed-loop trials):
+
+* ``early`` -- released before ``ready - tolerance_s`` (the grip was not yet firm: a drop);
+* ``late`` -- released after ``ready + late_bound_s`` (safe, but the worker waits);
+* ``no_release`` -- no release before the recording (or trial) ends;
+* ``success`` -- otherwise.
+
+A recording whose labels never switch to release (a hand that only holds) has no ``ready``:
+any release there is early, and holding throughout is a success.
+
+Rates are pooled over every handover of every fold and come with Clopper-Pearson intervals;
+the worst fold is reported beside the pooled rate, and :func:`trials_to_certify` says how many
+handovers without an early release it takes before the upper bound is within a cap.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+EVENT_OUTCOMES = ("success", "early", "late", "no_release")
+GATES = ("rate", "bound")
+
+
+@dataclass(frozen=True)
+class EventConfig:
+    """How a single release is graded against ``ready`` (seconds)."""
+
+    tolerance_s: float = 0.1
+    late_bound_s: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name in ("tolerance_s", "late_bound_s"):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ValueError(f"event {name} must be a finite number >= 0, got {v!r}")
+
+
+def event_outcome(
+    released_s: float | None, ready_s: float | None, config: EventConfig | None = None
+) -> str:
+    """``early``, ``late``, ``no_release`` or ``success`` for one handover."""
+    cfg = config or EventConfig()
+    if ready_s is None:  # the hand only holds: nothing may be released
+        return "early" if released_s is not None else "success"
+    if released_s is None:
+        return "no_release"
+    if released_s < ready_s - cfg.tolerance_s:
+        return "early"
+    if released_s > ready_s + cfg.late_bound_s:
+        return "late"
+    return "success"
+
+
+def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided exact (Clopper-Pearson) interval of a binomial proportion ``k / n``."""
+    from scipy.stats import beta
+
+    if n <= 0:
+        return (math.nan, math.nan)
+    a = (1.0 - confidence) / 2.0
+    lo = 0.0 if k <= 0 else float(beta.ppf(a, k, n - k + 1))
+    hi = 1.0 if k >= n else float(beta.ppf(1.0 - a, k + 1, n - k))
+    return (lo, hi)
+
+
+def upper_bound(k: int, n: int, confidence: float = 0.95) -> float:
+    """One-sided exact upper confidence bound of ``k / n`` (with ``k = 0``: about 3 / n)."""
+    from scipy.stats import beta
+
+    if n <= 0:
+        return math.nan
+    return 1.0 if k >= n else float(beta.ppf(confidence, k + 1, n - k))
+
+
+def trials_to_certify(cap: float, confidence: float = 0.95) -> int | None:
+    """Handovers with no early release needed before the one-sided upper bound is <= ``cap``."""
+    if not (0.0 < cap < 1.0):
+        return None
+    return int(math.ceil(math.log(1.0 - confidence) / math.log(1.0 - cap)))
+
+
+def _quantiles(values: Sequence[float], qs: Iterable[int]) -> dict[str, float | None]:
+    a = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
+    return {f"p{q}": (float(np.percentile(a, q)) if a.size else None) for q in qs}
+
+
+def event_summary(
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    cap: float | None = None,
+    fold_key: str = "fold",
+    outcome_key: str = "event",
+) -> dict[str, Any]:
+    """Pooled event-level counts, rates, 95 % intervals and the worst fold of ``rows``.
+
+    Each row is one handover with its outcome under ``outcome_key`` and, optionally, its fold
+    under ``fold_key`` and ``release_minus_ready_s``. Rows whose outcome is ``None`` (excluded
+    from timing) are left out and counted under ``excluded``.
+    """
+    graded = [r for r in rows if r.get(outcome_key) is not None]
+    n = len(graded)
+    counts = {o: sum(r[outcome_key] == o for r in graded) for o in EVENT_OUTCOMES}
+    out: dict[str, Any] = {
+        "n": n,
+        "excluded": len(rows) - n,
+        "counts": counts,
+        "rates": {o: (counts[o] / n if n else math.nan) for o in EVENT_OUTCOMES},
+        "ci95": {o: list(clopper_pearson(counts[o], n)) for o in EVENT_OUTCOMES},
+        "early_upper95": upper_bound(counts["early"], n),
+        "release_minus_ready_s": _quantiles(
+            [r.get("release_minus_ready_s", r.get("minus_release_s")) for r in graded], (50, 95)
+        ),
+    }
+    folds: dict[Any, list[Mapping[str, Any]]] = {}
+    for r in graded:
+        folds.setdefault(r.get(fold_key), []).append(r)
+    worst = None
+    for f, fr in folds.items():
+        early = sum(r[outcome_key] == "early" for r in fr)
+        cand = {
+            "fold": f,
+            "name": fr[0].get("fold_name"),
+            "n": len(fr),
+            "early": early,
+            "early_rate": early / len(fr),
+        }
+        if worst is None or (cand["early_rate"], cand["early"]) > (
+            worst["early_rate"],
+            worst["early"],
+        ):
+            worst = cand
+    out["n_folds"] = len(folds)
+    out["worst_fold"] = worst
+    if cap is not None:
+        out["cap"] = float(cap)
+        out["trials_to_certify"] = trials_to_certify(float(cap))
+    return out
+
+
+def passes_gate(summary: Mapping[str, Any], cap: float, gate: str = "rate") -> tuple[bool, str]:
+    """Whether an event summary meets the cap, and why (in words), under ``gate``.
+
+    ``rate``: the pooled early-release rate is within the cap; ``bound``: its one-sided 95 %
+    upper bound is (which needs :func:`trials_to_certify` handovers with none early).
+    """
+    if gate not in GATES:
+        raise ValueError(f"eval.gate must be one of {', '.join(GATES)}, got {gate!r}")
+    n = int(summary.get("n") or 0)
+    if n == 0:
+        return False, "no graded handover: nothing shows the cap is met"
+    early = int(summary["counts"]["early"])
+    rate = early / n
+    bound = float(summary.get("early_upper95", upper_bound(early, n)))
+    what = f"{early}/{n} handovers released early ({100 * rate:.2f} %, upper 95 % bound {100 * bound:.2f} %)"
+    value = rate if gate == "rate" else bound
+    label = "pooled early-release rate" if gate == "rate" else "upper 95 % bound"
+    if value <= cap + 1e-12:
+        return True, f"{what}: {label} <= cap {100 * cap:.2f} %"
+    return False, f"{what}: {label} > cap {100 * cap:.2f} %"

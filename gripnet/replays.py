@@ -1,0 +1,218 @@
+"""Whole-recording replays: the decisions a controller would take on a recording, and the
+threshold chosen on replays that the judgement does not see.
+
+Shared by the training runs (:mod:`gripnet.experiment`), the export (:mod:`gripnet.deploy.export`)
+and the per-worker flow, so that the deployed threshold is chosen the way the evaluated one
+was (:mod:`gripnet.evaluation.calibration` has the rule and the reasons for it).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gripnet.control.policy import PolicyConfig
+from gripnet.evaluation.calibration import (
+    CalibrationConfig,
+    early_threshold,
+    inner_groups,
+    threshold_for_cap,
+)
+from gripnet.evaluation.timing import TimingConfig, decision_frames
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Handover:
+    """What a recording's replay is graded against: ``ready`` (None: the hand only holds),
+    first contact, or why the recording cannot be timed as one handover."""
+
+    ready_s: float | None
+    contact_s: float | None
+    excluded: str | None = None
+
+
+def handover_of(rec: Any, events: Mapping[str, Any]) -> Handover:
+    """The handover of indexed recording ``rec`` from its labels and labelled ``events``.
+
+    Labels that never switch to release make a hold-only recording (``ready`` None). Labels
+    with several hold -> release cycles (pick up, hold, put down, again) are not one handover:
+    they are excluded from timing, with the reason.
+    """
+    lab = np.asarray(rec.labels)
+    valid = lab[lab >= 0]
+    contact = events.get("contact_s")
+    contact = None if contact is None else float(contact)
+    if not np.any(valid == 1):
+        return Handover(None, contact)
+    switches = int(np.count_nonzero((valid[1:] == 1) & (valid[:-1] == 0)))
+    if switches > 1:
+        return Handover(
+            None,
+            contact,
+            excluded=f"{rec.id}: its labels hold {switches} hold -> release cycles; "
+            "a replay times one handover, so this recording is left out of release timing",
+        )
+    release = events.get("release_s")
+    if release is None:
+        release = float(np.flatnonzero(lab == 1)[0]) / float(rec.fps)
+    return Handover(float(release), contact)
+
+
+def replay_probs(clf: Any, index: Any, pos: int, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Decision times and P(release) of recording ``pos``: its newest frame every period."""
+    rec = index.recordings[pos]
+    idx = decision_frames(rec.n_frames, rec.fps, period_s)
+    return idx / rec.fps, clf.predict_frames(index, pos, idx)
+
+
+@dataclass
+class Calibration:
+    """The chosen threshold and the replays that chose it."""
+
+    threshold: float
+    method: str  # location | recording | outside | val | none
+    replays: list[dict[str, Any]] = field(default_factory=list)
+    note: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        early = [r["early_threshold"] for r in self.replays]
+        n_early = sum(e is not None and e >= self.threshold for e in early)
+        return {
+            "threshold": self.threshold,
+            "method": self.method,
+            "n_replays": len(self.replays),
+            "n_early_at_threshold": int(n_early),
+            "inner_folds": sorted({r["inner_fold"] for r in self.replays}),
+            "replays": self.replays,
+            **({"note": self.note} if self.note else {}),
+        }
+
+
+def calibrate_threshold(
+    index: Any,
+    *,
+    train_ids: Sequence[str],
+    fitted: Any,
+    refit: Callable[[Sequence[str]], Any],
+    outside_ids: Sequence[str],
+    handovers: Mapping[str, Handover],
+    policy: PolicyConfig,
+    timing: TimingConfig,
+    cap: float,
+    config: CalibrationConfig,
+    seed: int = 0,
+) -> Calibration:
+    """Grouped inner validation on whole-recording replays (see the module docstring).
+
+    ``refit(held_out_ids)`` returns a model fitted on the training side without those
+    recordings (None where too little is left to fit); ``fitted`` is the model on the whole
+    training side (replayed on ``outside_ids`` when no inner fold is possible). Recordings
+    excluded from timing are not replayed.
+    """
+    locations = [index.recordings[index.position(r)].column("location") for r in train_ids]
+    method, groups = inner_groups(train_ids, locations, max_groups=config.max_groups, seed=seed)
+    plan: list[tuple[str, Any, list[str]]] = []
+    if groups:
+        for g in groups:
+            plan.append((",".join(g), None, g))
+    else:
+        plan.append(("outside", fitted, list(outside_ids)))
+    replays: list[dict[str, Any]] = []
+    skipped: list[str] = []
+    for name, model, ids in plan:
+        ids = [r for r in ids if handovers[r].excluded is None]
+        if not ids:
+            continue
+        m = model if model is not None else refit(ids)
+        if m is None:
+            skipped.append(name)
+            continue
+        for rid in ids:
+            ho = handovers[rid]
+            t, p = replay_probs(m, index, index.position(rid), policy.period_s)
+            e = early_threshold(
+                t,
+                p,
+                ready_s=ho.ready_s,
+                contact_s=ho.contact_s,
+                policy=policy,
+                events=timing.events,
+            )
+            replays.append({"recording": rid, "inner_fold": name, "early_threshold": _finite(e)})
+    note = (
+        f"inner folds left out for lack of training data without them: {', '.join(skipped)}"
+        if skipped
+        else None
+    )
+    if not replays and groups and outside_ids:
+        # No inner fold could be fitted: the whole-side model on the recordings outside.
+        return calibrate_threshold(
+            index,
+            train_ids=train_ids[:1],
+            fitted=fitted,
+            refit=refit,
+            outside_ids=outside_ids,
+            handovers=handovers,
+            policy=policy,
+            timing=timing,
+            cap=cap,
+            config=config,
+            seed=seed,
+        )
+    if not replays:
+        return Calibration(
+            max(0.5, config.min_threshold),
+            "none",
+            note="no recording to calibrate on (no inner fold and none outside the fold): 0.5",
+        )
+    values = [-math.inf if r["early_threshold"] is None else r["early_threshold"] for r in replays]
+    thr = threshold_for_cap(values, cap, floor=config.min_threshold)
+    return Calibration(float(thr), method, replays, note=note)
+
+
+def make_refit(
+    spec: Any,
+    index: Any,
+    train: Any,
+    val: Any | None,
+    *,
+    seed: int,
+    trainer: Mapping[str, Any] | None = None,
+) -> Callable[[Sequence[str]], Any]:
+    """``refit(held_out_ids)``: a model of ``spec`` fitted on ``train`` without those recordings
+    (``val`` without them still early-stops torch nets)."""
+    from gripnet.models.classifier import GripClassifier
+
+    def refit(held_out: Sequence[str]) -> Any:
+        drop = np.array([index.position(r) for r in held_out], dtype=np.int32)
+        rest = train.subset(~np.isin(train.rec, drop))
+        if len(np.unique(rest.labels(index))) < 2:
+            return None  # nothing (or one class) left to fit: this inner fold cannot be run
+        m = GripClassifier(spec, index.layout, seed=seed)
+        inner_val = None if val is None or not len(val) else val.subset(~np.isin(val.rec, drop))
+        m.fit(
+            index,
+            rest,
+            inner_val if inner_val is not None and len(inner_val) else None,
+            trainer=dict(trainer or {}),
+        )
+        return m
+
+    return refit
+
+
+def side_ids(index: Any, *parts: Any) -> list[str]:
+    """Recording ids present in the given sample sets, in index order."""
+    pos = sorted({int(p) for s in parts if s is not None for p in np.unique(s.rec)})
+    return [index.recordings[p].id for p in pos]
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
