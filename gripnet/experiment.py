@@ -382,6 +382,11 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
         )
         for r in rel:
             r["fold_name"] = fold.name
+        excluded = [
+            index.recordings[p].id
+            for p, _ in test.by_recording()
+            if plan.handovers[index.recordings[p].id].excluded is not None
+        ]
         y = test.labels(index)
         row = {
             "fold": f,
@@ -399,6 +404,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             "release": _release_summary(rel),
             "release_at_0.5": _release_summary([r["at_0.5"] for r in rel]),
             "events": event_summary(rel),
+            "excluded_from_timing": excluded,
         }
         fold_rows.append(row)
         release_rows += [{"fold": f, **r} for r in rel]
@@ -449,6 +455,7 @@ def _aggregate(
     cap = float(cfg.eval.max_early_release)
     # What the safety gate judges: one outcome per test handover, pooled over the folds.
     agg["events"] = event_summary(release, cap=cap)
+    agg["events"]["excluded"] = sum(len(f.get("excluded_from_timing", ())) for f in folds)
     agg["events_at_0.5"] = event_summary(
         [r["at_0.5"] | {"fold": r["fold"], "fold_name": r.get("fold_name")} for r in release],
         cap=cap,

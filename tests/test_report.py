@@ -362,7 +362,9 @@ def test_no_qualifying_model_gives_a_null_winner_with_the_reason():
     assert "lowest: b" in w["reason"] and "no model is recommended" in w["reason"]
     none = choose_winner(rows, rule="capped", split="gesture", cap=0.01, synthetic=False)
     assert none["winner"] is None and "no run of the 'gesture' split" in none["reason"]
-    nan = choose_winner([_row("n", 0.9, math.nan)], rule="capped", split="location", cap=0.01, synthetic=False)
+    nan = choose_winner(
+        [_row("n", 0.9, math.nan)], rule="capped", split="location", cap=0.01, synthetic=False
+    )
     assert nan["winner"] is None and "undefined" in nan["candidates"][0]["why"]
 
 

@@ -1,0 +1,208 @@
+"""Per-handover outcomes, their bounds, the event-level gate and the replay calibration."""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from gripnet.control.policy import PolicyConfig
+from gripnet.evaluation.calibration import early_threshold, inner_groups, threshold_for_cap
+from gripnet.evaluation.events import (
+    EventConfig,
+    clopper_pearson,
+    event_outcome,
+    event_summary,
+    passes_gate,
+    trials_to_certify,
+    upper_bound,
+)
+from gripnet.evaluation.timing import TimingConfig, replay_release
+from gripnet.recording import LABELS_FILE
+from gripnet.replays import handover_of
+from gripnet.report.tables import comparison_row
+from gripnet.report.winner import choose_winner
+from tests.test_report import make_run
+
+
+def test_outcomes_against_ready():
+    cfg = EventConfig(tolerance_s=0.1, late_bound_s=1.5)
+    assert event_outcome(9.0, 10.0, cfg) == "early"
+    assert event_outcome(9.95, 10.0, cfg) == "success"  # within the tolerance
+    assert event_outcome(11.4, 10.0, cfg) == "success"
+    assert event_outcome(11.6, 10.0, cfg) == "late"
+    assert event_outcome(None, 10.0, cfg) == "no_release"
+    # A hand that only holds: any release is early, holding throughout is right.
+    assert event_outcome(3.0, None, cfg) == "early"
+    assert event_outcome(None, None, cfg) == "success"
+
+
+def test_clopper_pearson_and_the_trials_to_certify_a_cap():
+    lo, hi = clopper_pearson(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.30850, abs=1e-4)  # the textbook 0/10 interval
+    lo, hi = clopper_pearson(5, 10)
+    assert lo == pytest.approx(0.18709, abs=1e-4) and hi == pytest.approx(0.81291, abs=1e-4)
+    # The rule of three: none early in n handovers bounds the rate at about 3 / n.
+    assert upper_bound(0, 300) == pytest.approx(3 / 300, rel=0.01)
+    n = trials_to_certify(0.01)
+    assert n == 299 and upper_bound(0, n) <= 0.01 < upper_bound(0, n - 1)
+    assert trials_to_certify(0.0) is None
+
+
+def _rows(outcomes_per_fold):
+    return [
+        {"fold": f, "fold_name": f"f{f}", "event": o, "release_minus_ready_s": 0.2}
+        for f, outs in enumerate(outcomes_per_fold)
+        for o in outs
+    ]
+
+
+def test_summary_pools_over_folds_and_shows_the_worst_fold():
+    rows = _rows([["success"] * 9 + ["early"], ["success"] * 10, ["no_release", "late"]])
+    s = event_summary(rows, cap=0.01)
+    assert s["n"] == 22 and s["counts"]["early"] == 1 and s["n_folds"] == 3
+    assert s["rates"]["early"] == pytest.approx(1 / 22)
+    assert s["worst_fold"]["name"] == "f0" and s["worst_fold"]["early_rate"] == 0.1
+    assert s["ci95"]["early"][0] > 0 and s["early_upper95"] == pytest.approx(upper_bound(1, 22))
+    assert s["trials_to_certify"] == 299
+    # Recordings excluded from timing (outcome None) are counted, not graded.
+    s2 = event_summary([*rows, {"fold": 0, "event": None}])
+    assert s2["n"] == 22 and s2["excluded"] == 1
+
+
+def test_gate_rate_and_bound():
+    s = event_summary(_rows([["success"] * 300]))
+    assert passes_gate(s, 0.01, "rate")[0] and passes_gate(s, 0.01, "bound")[0]
+    few = event_summary(_rows([["success"] * 20]))
+    ok, why = passes_gate(few, 0.01, "bound")
+    assert passes_gate(few, 0.01, "rate")[0] and not ok and "upper 95 % bound" in why
+    bad = event_summary(_rows([["success"] * 99 + ["early"] * 2]))
+    assert not passes_gate(bad, 0.01, "rate")[0]
+    assert not passes_gate(event_summary([]), 0.01)[0]
+    with pytest.raises(ValueError, match="eval.gate"):
+        passes_gate(s, 0.01, "mean")
+
+
+def test_frame_mean_under_the_cap_but_early_handovers_fail_the_gate(tmp_path):
+    """The frame rule passes a model whose fold mean hides early releases; the event rule does not."""
+    folds = [
+        {"user": "u1", "at_0.5": (0.9, 0.0, 0.1), "capped": (0.9, 0.0, 0.1), "threshold": 0.6},
+        {"user": "u1", "at_0.5": (0.9, 0.0, 0.1), "capped": (0.9, 0.0, 0.1), "threshold": 0.6},
+        {"user": "u2", "at_0.5": (0.9, 0.02, 0.1), "capped": (0.9, 0.02, 0.1), "threshold": 0.6},
+        {"user": "u2", "at_0.5": (0.9, 0.0, 0.1), "capped": (0.9, 0.0, 0.1), "threshold": 0.6},
+    ]
+    run = make_run(
+        tmp_path / "0_svm_location", folds=folds, events=["success", "success", "early", "success"]
+    )
+    from gripnet.report.collect import collect
+
+    row = comparison_row(collect(tmp_path).runs[0])
+    assert row.early_release_rate_capped == pytest.approx(0.005)  # fold mean under the 1 % cap
+    frame = choose_winner([row], rule="capped", split="location", cap=0.01, synthetic=True)
+    assert frame["winner"] is not None
+    ev = choose_winner([row], rule="events", split="location", cap=0.01, synthetic=True)
+    assert ev["winner"] is None
+    why = ev["candidates"][0]["why"]
+    assert "1/4 handovers early" in why and "worst fold 100.0 %" in why
+    assert ev["candidates"][0]["events"]["trials_to_certify"] == 299
+    assert run.is_dir()
+
+
+def _replay_early(t, p, ready, thr, k, min_wait=0.0, contact=None):
+    pol = PolicyConfig(threshold=thr, k_consecutive=k, min_wait_s=min_wait, period_s=0.25)
+    r = replay_release(t, p, release_s=ready, contact_s=contact, policy=pol, timing=TimingConfig())
+    return r.event == "early"
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_early_threshold_matches_the_policy_replay(k):
+    rng = np.random.default_rng(k)
+    for trial in range(60):
+        n = 80
+        t = np.arange(n) * 0.25
+        p = np.clip(rng.normal(0.4, 0.25, n) + np.linspace(0, 0.5, n), 0, 1)
+        if trial % 7 == 0:
+            p[rng.integers(n)] = np.nan  # an invalid decision breaks a run
+        ready = None if trial % 11 == 0 else float(rng.uniform(3, 17))
+        contact = float(rng.uniform(0, 3)) if trial % 2 else None
+        wait = 1.0 if trial % 3 == 0 else 0.0
+        pol = PolicyConfig(k_consecutive=k, min_wait_s=wait)
+        e = early_threshold(
+            t, p, ready_s=ready, contact_s=contact, policy=pol, events=TimingConfig().events
+        )
+        for thr in (0.05, 0.3, 0.5, 0.7, 0.9, 0.99):
+            assert (thr <= e) == _replay_early(t, p, ready, thr, k, wait, contact), (trial, thr)
+        if math.isfinite(e):
+            assert _replay_early(t, p, ready, e, k, wait, contact)
+            assert not _replay_early(t, p, ready, float(np.nextafter(e, 2)), k, wait, contact)
+
+
+def test_threshold_for_cap_is_the_lowest_that_meets_it():
+    early = [0.9, 0.4, -math.inf, 0.6]
+    t = threshold_for_cap(early, 0.0)
+    assert t > 0.9 and sum(e >= t for e in early) == 0
+    assert threshold_for_cap(early, 0.25) == pytest.approx(np.nextafter(0.6, 1))  # 1 of 4 allowed
+    assert threshold_for_cap(early, 0.0, floor=0.95) == 0.95
+    assert threshold_for_cap([], 0.01) == 0.5  # nothing to check on
+    assert threshold_for_cap([-math.inf, -math.inf], 0.01, floor=0.2) == 0.2
+
+
+def test_inner_groups_leave_a_location_else_a_recording_out():
+    m, g = inner_groups(["a", "b", "c"], [0, 1, 0])
+    assert m == "location" and g == [["a", "c"], ["b"]]
+    m, g = inner_groups(["a", "b"], [2, 2])
+    assert m == "recording" and g == [["a"], ["b"]]
+    assert inner_groups(["a"], [0]) == ("outside", [])
+    m, g = inner_groups(list("abcdef"), [0, 1, 2, 3, 4, 5], max_groups=2, seed=1)
+    assert len(g) == 2 and g == inner_groups(list("abcdef"), range(6), max_groups=2, seed=1)[1]
+
+
+def test_handovers_from_labels_hold_only_and_several_cycles(labelled_index):
+    rec = labelled_index.recordings[0]
+    ev = {"release_s": 2.0, "contact_s": 1.0}
+    assert handover_of(rec, ev).ready_s == 2.0
+
+    class Fake:
+        id, fps = "r", 20.0
+
+        def __init__(self, labels):
+            self.labels = np.asarray(labels, dtype=np.int8)
+
+    hold = handover_of(Fake([-1, 0, 0, 0, -1]), {"release_s": None})
+    assert hold.ready_s is None and hold.excluded is None
+    first = handover_of(Fake([-1, 0, 0, 1, 1]), {})
+    assert first.ready_s == pytest.approx(3 / 20)
+    many = handover_of(Fake([0, 1, 1, 0, 0, 1, 1]), {"release_s": 0.05})
+    assert many.excluded is not None and "2 hold -> release cycles" in many.excluded
+
+
+def test_hold_only_and_multi_cycle_recordings_do_not_crash_a_run(labelled_dataset, tmp_path):
+    """A real-style labels.npy set with an empty-hand recording (all hold) and one with two
+    hold -> release cycles: the run finishes; the first counts as a handover, the second is
+    left out of timing."""
+    from gripnet.data.manifest import DatasetFolder
+    from gripnet.experiment import run_experiment
+    from gripnet.recording import read_meta, update_meta
+    from tests.test_train import _cfg
+
+    ds = tmp_path / "ds"
+    shutil.copytree(labelled_dataset, ds)
+    folder = DatasetFolder(ds)
+    rows = folder.rows
+    for i, row in enumerate(rows[:2]):
+        rdir = folder.recording_dir(row)
+        n = int(row.n_frames)
+        labels = np.zeros(n, dtype=np.int8)
+        if i == 1:
+            labels[n // 4 : n // 2] = 1
+            labels[3 * n // 4 :] = 1
+        np.save(rdir / LABELS_FILE, labels)
+        ev = read_meta(rdir)["events"]
+        update_meta(rdir, {"events": {**ev, "release_s": None, "command_s": None}})
+    m = run_experiment(_cfg(ds, ["model=random_forest", "split=gesture"]), tmp_path / "run")
+    ev = m["aggregate"]["events"]
+    assert ev["n"] + ev["excluded"] > 0 and ev["excluded"] >= 1
+    timing = (tmp_path / "run" / "release_timing.json").read_text()
+    assert rows[1].id not in timing
