@@ -123,7 +123,24 @@ def _comparison(rows: Sequence[ComparisonRow]) -> str:
 def _winner(w: dict[str, Any], winner_file: str) -> str:
     out = [f"<p><b>Rule</b> (<code>--rule {_e(w['rule_name'])}</code>): {_e(w['rule'])}.</p>"]
     win = w.get("winner")
-    if win:
+    ev = (win or {}).get("events") or {}
+    if win and w.get("rule_name") == "events" and ev.get("n"):
+        worst = ev.get("worst_fold_early_rate")
+        out.append(
+            '<div class="ok"><b>Winner: '
+            f"{_e(win['label'])}</b> on unseen {_e(w['split'])}: {ev['early']} of {ev['n']} "
+            f"replayed handovers released early ({pct(ev['early_rate'], digits=2)} %, upper 95 % "
+            f"bound {pct(ev['early_upper95'], digits=2)} %, worst fold "
+            f"{pct(worst if worst is not None else math.nan)} %; cap {pct(w['cap'], digits=2)} %), "
+            f"success {pct(ev['success_rate'])} %, late {pct(ev['late_rate'])} %, no release "
+            f"{pct(ev['no_release_rate'])} %. Certifying the cap at 95 % confidence takes "
+            f"{ev.get('trials_to_certify') or 'n/a'} handovers with none early. Run to export: "
+            f"<code>{_e(win['run_dir'])}</code> (split hash "
+            f"<code>{_e(str(win['split_hash'])[:12])}</code>).</div>"
+        )
+        if win.get("export_note"):
+            out.append(f'<p class="warn">{_e(win["export_note"])}</p>')
+    elif win:
         out.append(
             '<div class="ok"><b>Winner: '
             f"{_e(win['label'])}</b> on unseen {_e(w['split'])}: accuracy "
@@ -150,7 +167,12 @@ def _winner(w: dict[str, Any], winner_file: str) -> str:
             ]
             for c in w["candidates"]
         ]
-        out.append(_table(["candidate", "accuracy %", "early release %", "qualifies", "why"], body))
+        heads = (
+            ["candidate", "handover success %", "handovers early %"]
+            if w.get("rule_name") == "events"
+            else ["candidate", "accuracy %", "early release %"]
+        )
+        out.append(_table([*heads, "qualifies", "why"], body))
     out.append(f'<p class="note">Written to <a href="{_e(winner_file)}">{_e(winner_file)}</a>.</p>')
     return "\n".join(out)
 
