@@ -273,10 +273,15 @@ def render(p: Page) -> str:
     parts += [
         "<h2>Comparison: model x split</h2>",
         _comparison(p.rows),
-        '<p class="note">Mean ± std over folds. early = hold frames classified release (the '
+        '<p class="note">handovers = test recordings replayed whole through the release policy '
+        "at the capped threshold, pooled over folds; ev early / success / late / norel = their "
+        "per-handover outcomes (the safety gate); ub95 = one-sided upper 95 % Clopper-Pearson "
+        "bound of the early rate; worst fold = the fold with the highest early rate. Frame "
+        "columns: mean ± std over folds. early = hold frames classified release (the "
         "dangerous error); norel = release frames classified hold. capped = each fold's threshold "
-        "chosen on its validation data so that the validation early-release rate stays within "
-        "the cap; it is the deployed operating point, and the release timing (rel-cmd = predicted "
+        "chosen on calibration replays of its training side (never its test recordings) so that "
+        "their pooled early-release rate stays within the cap; it is the deployed operating "
+        "point, and the release timing (rel-cmd = predicted "
         "minus commanded release, over the test recordings that released; unsafe early = released "
         "before the receiver's grip was established) replays it through the release policy. "
         f'All columns: <a href="{_e(p.csv_name)}">{_e(p.csv_name)}</a>.</p>',
