@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.evaluation.events import event_summary, trials_to_certify
+from gripnet.evaluation.events import event_outcome, event_summary, trials_to_certify
 from gripnet.report.collect import Run, split_sort_key, write_text_atomic
 
 #: Outcomes of a replayed release (gripnet.evaluation.timing.OUTCOMES), in table order.
@@ -289,9 +289,21 @@ def _events(run: Run, rows: Sequence[Mapping[str, Any]] | None) -> dict[str, Any
     ev = (run.metrics.get("aggregate") or {}).get("events")
     if ev:
         return dict(ev)
-    if rows and any(r.get("event") is not None for r in rows):
-        return event_summary(rows, cap=run.cap)
-    return {}
+    if not rows:
+        return {}
+    if all(r.get("event") is None for r in rows):
+        # Older runs: grade their replays now, with the default per-handover bounds.
+        rows = [r | {"event": _grade_old(r)} for r in rows]
+    return event_summary(rows, cap=run.cap)
+
+
+def _grade_old(row: Mapping[str, Any]) -> str | None:
+    if row.get("outcome") == "never":
+        return "no_release"
+    d = row.get("minus_release_s")
+    if d is None:
+        return None if row.get("predicted_s") is None else "early"
+    return event_outcome(float(d), 0.0)
 
 
 def comparison_rows(runs: Iterable[Run]) -> list[ComparisonRow]:
