@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import read_json_object, replace_dir, write_json_atomic
+from gripnet.atomic import atomic_dir, read_json_object, write_json_atomic
 from gripnet.catalog import GESTURES, HAND_RELATIONS, ORIENTATIONS
 from gripnet.errors import LayoutError, RecordingError
 from gripnet.sensors import SensorLayout
@@ -259,34 +257,45 @@ def save_recording(
 ) -> Path:
     """Write ``recording`` to ``folder`` atomically and return the folder's path."""
     folder = Path(folder)
-    source = str(folder)
+    if folder.exists() and not overwrite:
+        raise RecordingError(f"{folder}: already exists (pass overwrite=True to replace it)")
+    checked = check_recording(recording, str(folder))
+    with atomic_dir(folder) as tmp:
+        write_recording_files(recording, tmp, checked)
+    recording.path = folder
+    return folder
+
+
+def check_recording(recording: Recording, source: str) -> tuple[np.ndarray, dict[str, Any]]:
+    """Validate ``recording`` for saving; return its frames as stored and its ``meta.json``."""
     frames = compact_frames(recording.frames)
     validate_frames(frames, recording.layout, source)
     meta = recording.full_meta()
     validate_meta(meta, source)
     if recording.labels is not None:
         _check_labels(recording.labels, frames.shape[0], source)
-    if folder.exists() and not overwrite:
-        raise RecordingError(f"{source}: already exists (pass overwrite=True to replace it)")
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
-    try:
-        np.save(tmp / FRAMES_FILE, frames)
-        if recording.audio is not None:
-            from gripnet.io.wav import write_wav
+    if recording.audio is not None and not recording.sample_rate:
+        raise RecordingError(f"{source}: audio given without a sample rate")
+    return frames, meta
 
-            if not recording.sample_rate:
-                raise RecordingError(f"{source}: audio given without a sample rate")
-            write_wav(tmp / AUDIO_FILE, recording.audio, int(recording.sample_rate))
-        if recording.labels is not None:
-            np.save(tmp / LABELS_FILE, np.asarray(recording.labels, dtype=np.int8))
-        _write_json(tmp / META_FILE, meta)
-        replace_dir(tmp, folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    recording.path = folder
-    return folder
+
+def write_recording_files(
+    recording: Recording, folder: Path, checked: tuple[np.ndarray, dict[str, Any]]
+) -> None:
+    """The files of a checked recording into the (new, empty) folder ``folder``.
+
+    Only for a folder that no reader sees yet (a :func:`gripnet.atomic.staged_dir`): the files
+    are written in place and the folder is committed whole.
+    """
+    frames, meta = checked
+    np.save(folder / FRAMES_FILE, frames)
+    if recording.audio is not None:
+        from gripnet.io.wav import write_wav
+
+        write_wav(folder / AUDIO_FILE, recording.audio, int(recording.sample_rate or 0))
+    if recording.labels is not None:
+        np.save(folder / LABELS_FILE, np.asarray(recording.labels, dtype=np.int8))
+    _write_json(folder / META_FILE, meta)
 
 
 def _write_json(path: Path, data: Any) -> None:

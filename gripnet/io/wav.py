@@ -4,7 +4,8 @@ Recordings store their audio track as ``audio.wav``. Field recorders write all k
 (16/24/32-bit PCM, 8-bit unsigned, 32-bit float, stereo), so reading accepts them all and
 returns one canonical form -- float32 mono in [-1, 1] -- that the command detector can rely
 on. Writing always produces 16-bit PCM mono, the most widely readable form, through a temporary
-file in the same folder so that a crash never leaves a half-written ``audio.wav`` behind.
+file in the same folder (:func:`gripnet.atomic.atomic_path`) so that a crash never leaves a
+half-written ``audio.wav`` behind.
 """
 
 from __future__ import annotations
@@ -12,13 +13,13 @@ from __future__ import annotations
 import logging
 import os
 import struct
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 from scipy.io import wavfile
 
+from gripnet.atomic import atomic_path
 from gripnet.errors import RecordingError
 
 log = logging.getLogger(__name__)
@@ -88,9 +89,8 @@ def write_wav(path: str | os.PathLike[str], waveform: np.ndarray, sample_rate: i
     """Write a mono ``waveform`` (float, full scale 1.0) as 16-bit PCM to ``path``, atomically.
 
     Samples beyond [-1, 1] are clipped (with a logged warning) rather than wrapped around, as a
-    naive integer cast would. The data goes to a temporary file in the destination folder that
-    then replaces ``path`` in one ``os.replace``, so readers see the old file or the new one,
-    never a partial one. Returns the path written.
+    naive integer cast would. The data goes through :func:`gripnet.atomic.atomic_path`, so
+    readers see the old file or the new one, never a partial one. Returns the path written.
     """
     path = Path(path)
     x = np.asarray(waveform)
@@ -117,19 +117,6 @@ def write_wav(path: str | os.PathLike[str], waveform: np.ndarray, sample_rate: i
     if peak > 1.0:
         log.warning("%s: %d samples beyond full scale clipped", path, int(np.sum(np.abs(x) > 1)))
     pcm = np.round(np.clip(x, -1.0, 1.0) * 32767.0).astype(np.int16)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            wavfile.write(fh, rate, pcm)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp_name, 0o644)  # mkstemp makes it 0600; a WAV is ordinary data
-        os.replace(tmp_name, path)
-    except BaseException:
-        try:
-            os.unlink(tmp_name)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_path(path) as tmp:
+        wavfile.write(tmp, rate, pcm)
     return path
