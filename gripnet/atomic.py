@@ -210,8 +210,8 @@ def swapped_in(tmp: str | os.PathLike[str], folder: str | os.PathLike[str]) -> I
         if old is not None:
             os.replace(old, folder)
         raise
-    fsync_dir(folder.parent)
     try:
+        fsync_dir(folder.parent)
         yield
     except BaseException:
         new = move_aside(folder)

@@ -119,7 +119,11 @@ def test_import_refuses_duplicates_and_keeps_the_dataset_clean(tmp_path):
             tmp_path / "ds", x + 1, lay, meta, audio=short, sample_rate=100, rec_id="c"
         )
     assert [r.id for r in DatasetFolder(tmp_path / "ds").rows] == ["a"]
-    assert sorted(p.name for p in (tmp_path / "ds").iterdir()) == ["a", "manifest.csv"]
+    assert sorted(p.name for p in (tmp_path / "ds").iterdir()) == [
+        ".gripnet.lock",
+        "a",
+        "manifest.csv",
+    ]
 
 
 def test_cli_arrays_import_with_audio_offset_and_dataset_commands(tmp_path, capsys):

@@ -2,8 +2,12 @@
 
 gripnet dataset list DATASET
 gripnet dataset validate DATASET          # exit 1 when any recording is broken
+gripnet dataset validate DATASET --repair # also remove what interrupted changes left behind
 gripnet dataset add DATASET RECORDING...  # copy gripnet recording folders in
 gripnet dataset remove DATASET ID...
+
+Every change holds the dataset's lock (DATASET/.gripnet.lock), so concurrent commands wait
+for each other instead of losing manifest rows.
 """
 
 from __future__ import annotations
@@ -21,8 +25,20 @@ def register(subparsers: Any) -> None:
     ls = sub.add_parser("list", help="the manifest as a table")
     ls.add_argument("dataset", type=Path, metavar="DATASET")
     ls.set_defaults(func=_list)
-    va = sub.add_parser("validate", help="check every recording; non-zero exit on errors")
+    va = sub.add_parser(
+        "validate",
+        help="check every recording; non-zero exit on errors",
+        description="Check every recording of the manifest (exit 1 on any problem) and list "
+        "what interrupted imports or removals left behind: recording folders the manifest does "
+        "not list and temporary files or folders. --repair removes those (nothing that "
+        "manifest.csv lists is ever touched).",
+    )
     va.add_argument("dataset", type=Path, metavar="DATASET")
+    va.add_argument(
+        "--repair",
+        action="store_true",
+        help="remove unlisted recording folders and leftover temporary files and folders",
+    )
     va.set_defaults(func=_validate)
     ad = sub.add_parser("add", help="copy gripnet recording folders into the dataset")
     ad.add_argument("dataset", type=Path, metavar="DATASET")
@@ -109,6 +125,15 @@ def _validate(args: argparse.Namespace) -> int:
         )
     for rid, msg in problems:
         print(f"error     {rid}: {msg}")
+    if args.repair:
+        for path, what in ds.repair():
+            print(f"removed   {path.name}: {what}")
+    else:
+        leftovers = ds.leftovers()
+        for path, what in leftovers:
+            print(f"leftover  {path.relative_to(ds.root)}: {what}")
+        if leftovers:
+            print(f"hint      `gripnet dataset validate {args.dataset} --repair` removes them")
     print(
         f"checked   {len(ds.rows)} recording(s): {'ok' if not problems else f'{len(problems)} problem(s)'}"
     )
@@ -124,16 +149,19 @@ def _add(args: argparse.Namespace) -> int:
     if args.id and len(args.recordings) > 1:
         raise DatasetError("--id names one recording; give one RECORDING with it")
     ds = DatasetFolder.create(args.dataset, exist_ok=True)
-    hashes = existing_hashes(ds)
     for folder in args.recordings:
         rec = load_recording(folder, mmap=False, audio=True)
         digest = frames_hash(rec.frames)
-        if digest in hashes:
-            raise DatasetError(
-                f"{folder}: the same frames are already in {args.dataset} as {hashes[digest]!r}"
-            )
-        row = ds.add(rec, args.id or folder.name)
-        hashes[digest] = row.id
+
+        def refuse_duplicate(rows: Any, folder: Path = folder, digest: str = digest) -> None:
+            dup = existing_hashes(ds).get(digest)
+            if dup is not None:
+                raise DatasetError(
+                    f"{folder}: the same frames are already in {args.dataset} as {dup!r}"
+                )
+
+        refuse_duplicate(ds.rows)
+        row = ds.add(rec, args.id or folder.name, check=refuse_duplicate)
         print(f"added     {row.id}")
     return 0
 

@@ -85,7 +85,13 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from gripnet.data.index import DatasetIndex
-    from gripnet.data.splits import DEFAULT_GUARD_S, load_split, make_split, save_split
+    from gripnet.data.splits import (
+        DEFAULT_GUARD_S,
+        load_split,
+        make_split,
+        save_split,
+        split_write_lock,
+    )
     from gripnet.errors import SplitError
 
     index = DatasetIndex.from_folder(args.dataset)
@@ -102,27 +108,28 @@ def run(args: argparse.Namespace) -> int:
     name = args.kind if args.column is None else f"{args.kind}-{args.column}"
     out = args.out if args.out is not None else args.dataset / "splits" / f"{name}.json"
     note = ""
-    if out.is_file():
-        # A split of this very dataset with other parameters is kept unless --force: results
-        # made with it name its file. A stale split (other data) or a broken file is replaced.
-        try:
-            old = load_split(out)
-        except SplitError as exc:
-            note = f"replaced an unreadable split file ({exc})"
-        else:
-            if old.hash == split.hash:
-                note = "unchanged (the file already held this split)"
-            elif old.dataset_hash != index.hash:
-                note = f"replaced a stale split made for other data ({old.dataset_hash[:12]})"
-            elif not args.force:
-                raise SplitError(
-                    f"{out}: already holds a different {old.kind} split of this dataset (hash "
-                    f"{old.hash[:12]}); results made with it name this file: pass --force to "
-                    "replace it or --out elsewhere"
-                )
+    with split_write_lock(args.dataset, out):
+        if out.is_file():
+            # A split of this very dataset with other parameters is kept unless --force: results
+            # made with it name its file. A stale split (other data) or a broken file is replaced.
+            try:
+                old = load_split(out)
+            except SplitError as exc:
+                note = f"replaced an unreadable split file ({exc})"
             else:
-                note = f"replaced split {old.hash[:12]} (--force)"
-    save_split(split, out)
+                if old.hash == split.hash:
+                    note = "unchanged (the file already held this split)"
+                elif old.dataset_hash != index.hash:
+                    note = f"replaced a stale split made for other data ({old.dataset_hash[:12]})"
+                elif not args.force:
+                    raise SplitError(
+                        f"{out}: already holds a different {old.kind} split of this dataset (hash "
+                        f"{old.hash[:12]}); results made with it name this file: pass --force to "
+                        "replace it or --out elsewhere"
+                    )
+                else:
+                    note = f"replaced split {old.hash[:12]} (--force)"
+        save_split(split, out)
 
     print(f"dataset   {args.dataset}  ({len(index)} recordings, hash {index.hash[:12]})")
     params = ", ".join(f"{k}={v}" for k, v in split.params.items())

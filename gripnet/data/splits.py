@@ -32,6 +32,7 @@ dropped silently.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -45,6 +46,7 @@ import numpy as np
 
 from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex, sha256_json
+from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import SplitError
 
 SPLIT_FORMAT = "gripnet.split"
@@ -624,6 +626,21 @@ def save_split(split: Split, path: str | os.PathLike[str]) -> Path:
     return path
 
 
+def split_write_lock(
+    dataset: str | os.PathLike[str], path: str | os.PathLike[str]
+) -> contextlib.AbstractContextManager[None]:
+    """The dataset's lock (:meth:`DatasetFolder.lock`) when split file ``path`` lies in it.
+
+    Held from the check of an existing file to the write of the new one, so that two
+    processes saving a split at one path cannot both find it free. A split file elsewhere
+    (``--out``) takes no lock: the dataset may then be read-only.
+    """
+    root = Path(dataset).resolve()
+    if root in Path(path).resolve().parents:
+        return DatasetFolder(root).lock()
+    return contextlib.nullcontext()
+
+
 def load_split(path: str | os.PathLike[str], index: DatasetIndex | None = None) -> Split:
     """Read a split file, verify its content hash and, given ``index``, that it is its split."""
     path = Path(path)
@@ -735,14 +752,16 @@ def ensure_split(
                     return load_split(cli_file, index), cli_file
             except SplitError:
                 pass
-    if target.is_file():
-        have = load_split(target, index)
-        if have.hash != want.hash:
-            raise SplitError(
-                f"{target}: holds a different split (hash {have.hash[:12]}, kind {have.kind}, "
-                f"params {dict(have.params)}) than the one asked for (hash {want.hash[:12]}, kind "
-                f"{want.kind}, params {dict(want.params)}); choose another path or delete it"
-            )
-        return have, target
-    save_split(want, target)
-    return want, target
+    if not target.is_file():
+        with split_write_lock(index.root, target):
+            if not target.is_file():  # another run may have saved it while this one waited
+                save_split(want, target)
+                return want, target
+    have = load_split(target, index)
+    if have.hash != want.hash:
+        raise SplitError(
+            f"{target}: holds a different split (hash {have.hash[:12]}, kind {have.kind}, "
+            f"params {dict(have.params)}) than the one asked for (hash {want.hash[:12]}, kind "
+            f"{want.kind}, params {dict(want.params)}); choose another path or delete it"
+        )
+    return have, target

@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS, GripSetting
-from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder, ManifestRow
+from gripnet.data.manifest import LOCK_FILE, MANIFEST_FILE, DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, RecordingError
 from gripnet.recording import DESCRIPTIVE_META, FRAMES_FILE, Recording, compact_frames
 from gripnet.sensors import SensorLayout
@@ -172,22 +172,17 @@ def existing_hashes(ds: DatasetFolder) -> dict[str, str]:
 def _open_dataset(root: Path) -> DatasetFolder:
     if (root / MANIFEST_FILE).is_file():
         return DatasetFolder(root)
-    if root.exists() and any(root.iterdir()):
+    # the lock file alone is what an interrupted first import can leave
+    if root.exists() and any(p.name != LOCK_FILE for p in root.iterdir()):
         raise DatasetError(f"{root}: not empty and no {MANIFEST_FILE}: not a dataset folder")
     return DatasetFolder.create(root, exist_ok=True)
 
 
-def _default_id(meta: Mapping[str, Any], ds: DatasetFolder) -> str:
+def _default_id(meta: Mapping[str, Any]) -> str:
+    """``user-object-lN-setting``; the dataset appends -2, -3, ... where that is taken."""
     setting = GripSetting(meta["orientation"], meta["hand_relation"], meta["gesture"]).name
     base = f"{meta['user']}-{meta['object']}-l{meta['location']}-{setting}"
-    base = re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "recording"
-    taken = {r.id for r in ds.rows}
-    if base not in taken:
-        return base
-    n = 2
-    while f"{base}-{n}" in taken:
-        n += 1
-    return f"{base}-{n}"
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "recording"
 
 
 @dataclass(frozen=True)
@@ -211,12 +206,15 @@ def import_recording(
     source: str = "recording",
     label: bool = True,
 ) -> Imported:
-    """Add one recording to ``dataset`` (created if missing) and label it where possible.
+    """Add one recording to ``dataset`` (created if missing), labelled where possible.
 
-    Refused, with nothing written: metadata that does not validate, audio that does not cover
-    the frames, frames already in the dataset (same content hash). Labelling (audio, a
-    manual ``command_s`` or ``labels``) runs after the add; a recording that cannot be
-    labelled yet stays in the dataset unlabelled, and the note says why.
+    All or nothing: the recording is written and labelled (audio, a manual ``command_s`` or
+    ``labels``) in a temporary folder, and only then renamed into place together with its
+    manifest row, under the dataset lock (:meth:`DatasetFolder.add`); an error or Ctrl-C on the
+    way leaves the dataset as it was. Refused, with nothing written: metadata that does not
+    validate, audio that does not cover the frames, frames already in the dataset (same
+    content hash, checked again under the lock). A recording that cannot be labelled yet is
+    added unlabelled, and the note says why.
     """
     root = Path(dataset)
     ds = _open_dataset(root)
@@ -230,9 +228,14 @@ def import_recording(
         )
         meta["audio_offset_s"] = float(audio_offset_s)
     digest = frames_hash(frames)
-    dup = existing_hashes(ds).get(digest)
-    if dup is not None:
-        raise DatasetError(f"{source}: the same frames are already in {root} as {dup!r}")
+
+    def refuse_duplicate(rows: Sequence[ManifestRow]) -> None:
+        del rows  # existing_hashes reads ds.rows, re-read under the lock
+        dup = existing_hashes(ds).get(digest)
+        if dup is not None:
+            raise DatasetError(f"{source}: the same frames are already in {root} as {dup!r}")
+
+    refuse_duplicate(ds.rows)  # before writing anything; again under the lock
     rec = Recording(
         frames=frames,
         layout=layout,
@@ -241,18 +244,27 @@ def import_recording(
         sample_rate=int(sample_rate) if audio is not None else None,
         labels=labels,
     )
-    rid = rec_id or _default_id(meta, ds)
-    row = ds.add(rec, rid)
-    folder = ds.recording_dir(row)
+    name = rec_id or _default_id(meta)
     note = None
-    if label:
+
+    def label_staged(folder: Path) -> None:
+        nonlocal note
         from gripnet.errors import LabelingError
         from gripnet.labeling.labeler import label_recording
 
         try:
-            res = label_recording(folder)
-            release = res.events.get("release_s")
-            note = f"labelled from {res.command_source}: release at {release:.2f} s"
+            res = label_recording(folder, name=name)
         except (LabelingError, RecordingError) as exc:
             note = f"not labelled yet ({exc}); fix and run `gripnet label {root}`"
-    return Imported(row, folder, note)
+            return
+        release = res.events.get("release_s")
+        note = f"labelled from {res.command_source}: release at {release:.2f} s"
+
+    row = ds.add(
+        rec,
+        name,
+        unique=rec_id is None,
+        prepare=label_staged if label else None,
+        check=refuse_duplicate,
+    )
+    return Imported(row, ds.recording_dir(row), note)

@@ -68,11 +68,22 @@ def _manual_command(meta: dict[str, Any]) -> float | None:
     return None
 
 
-def label_recording(folder: str | Path, config: LabelConfig | None = None) -> LabelResult:
-    """Label one recording folder in place (atomic update of its ``meta.json``)."""
+def label_recording(
+    folder: str | Path,
+    config: LabelConfig | None = None,
+    *,
+    name: str | None = None,
+    dataset: DatasetFolder | None = None,
+) -> LabelResult:
+    """Label one recording folder in place (atomic update of its ``meta.json``).
+
+    ``name`` is the recording's name in messages (default: the folder's). With ``dataset`` (the
+    dataset that lists the folder) the update is written under the dataset's lock, after
+    checking that the recording is still listed: the labels are found without holding it.
+    """
     cfg = config or LabelConfig()
     folder = Path(folder)
-    name = folder.name
+    name = name or folder.name
     rec = load_recording(folder, mmap=True, audio=True)
     fps = rec.fps
     score = None
@@ -123,7 +134,13 @@ def label_recording(folder: str | Path, config: LabelConfig | None = None) -> La
     }
     if score is not None:
         labeling["detector_score"] = score
-    update_meta(folder, {"events": events, "labeling": labeling})
+    if dataset is None:
+        update_meta(folder, {"events": events, "labeling": labeling})
+    else:
+        with dataset.lock():
+            if not any(dataset.recording_dir(r) == folder for r in dataset.rows):
+                raise LabelingError(f"{name}: removed from {dataset.root} while being labelled")
+            update_meta(folder, {"events": events, "labeling": labeling})
     truth = rec.meta.get("truth") or {}
     err = (
         command_s - float(truth["command_s"])
@@ -145,7 +162,7 @@ def label_dataset(
     rows = ds.rows
     for row in progress(rows) if progress else rows:
         try:
-            report.results.append(label_recording(ds.recording_dir(row), config))
+            report.results.append(label_recording(ds.recording_dir(row), config, dataset=ds))
         except GripnetError as exc:
             msg = str(exc)
             report.failures.append((row.id, msg if msg.startswith(row.id) else f"{row.id}: {msg}"))
