@@ -145,6 +145,7 @@ def _report(args: argparse.Namespace) -> int:
 
 def _list(args: argparse.Namespace) -> int:
     from gripnet.data.manifest import DatasetFolder
+    from gripnet.workers.registry import WorkerError
 
     reg = _registry(args)
     workers = reg.workers()
@@ -154,7 +155,11 @@ def _list(args: argparse.Namespace) -> int:
     print(f"{'worker':<16} {'demos':>5}  {'latest':<7} versions")
     for w in workers:
         n = len(DatasetFolder(w.dataset).rows)
-        print(f"{w.name:<16} {n:>5}  {w.latest() or '-':<7} {', '.join(w.versions()) or '-'}")
+        try:
+            latest = w.latest() or "-"
+        except WorkerError:
+            latest = "broken"  # `worker rollback` repairs it; the others still list
+        print(f"{w.name:<16} {n:>5}  {latest:<7} {', '.join(w.versions()) or '-'}")
     return 0
 
 
@@ -162,7 +167,8 @@ def _rollback(args: argparse.Namespace) -> int:
     from gripnet.deploy import load_classifier
 
     w = _registry(args).get(args.name)
-    load_classifier(w.models / args.version)  # verified before anything points at it
-    w.set_latest(args.version)
+    version = w.check_version(args.version)  # a plain vN of this worker, nothing else
+    load_classifier(w.models / version)  # verified before anything points at it
+    w.set_latest(version)
     print(f"latest    {w.name} -> {args.version}")
     return 0

@@ -11,8 +11,10 @@
 
 ``latest`` is replaced with one ``os.replace`` of a new symlink, so a reader always finds
 either the old or the new version, and a crash while training a new version leaves it on
-the old one. The registry folder defaults to ``./workers`` (``GRIPNET_WORKERS`` or
-``--registry`` change it).
+the old one. Worker names are plain names (letters, digits, ``.``, ``_``, ``-``, starting with
+a letter or digit) and versions are ``vN`` folders that exist, so neither a worker's folder
+nor ``latest`` can point outside the registry. The registry folder defaults to ``./workers``
+(``GRIPNET_WORKERS`` or ``--registry`` change it).
 """
 
 from __future__ import annotations
@@ -38,6 +40,16 @@ class WorkerError(GripnetError, ValueError):
     """A worker command cannot go on; the message says what to do instead."""
 
 
+def check_name(name: str) -> str:
+    """``name`` if it is a plain worker name, else a :class:`WorkerError` saying what is allowed."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise WorkerError(
+            f"worker name {name!r}: use letters, digits, '.', '_' or '-' (up to 64), starting "
+            "with a letter or digit"
+        )
+    return name
+
+
 def default_registry() -> Path:
     return Path(os.environ.get("GRIPNET_WORKERS", "workers"))
 
@@ -46,6 +58,9 @@ def default_registry() -> Path:
 class Worker:
     name: str
     folder: Path
+
+    def __post_init__(self) -> None:
+        check_name(self.name)
 
     @property
     def dataset(self) -> Path:
@@ -81,23 +96,44 @@ class Worker:
         v = self.versions()
         return f"v{int(v[-1][1:]) + 1}" if v else "v1"
 
+    def check_version(self, version: str) -> str:
+        """``version`` if it is an exported ``vN`` of this worker, else a :class:`WorkerError`."""
+        have = self.versions()
+        if not isinstance(version, str) or not _VERSION.match(version):
+            raise WorkerError(
+                f"{self.name}: model version {version!r}: expected vN, one of "
+                f"{', '.join(have) or 'none yet'}"
+            )
+        if version not in have or not (self.models / version / "manifest.json").is_file():
+            raise WorkerError(f"{self.name}: no model {version} (have {', '.join(have) or 'none'})")
+        return version
+
     def latest(self) -> str | None:
-        """The version ``models/latest`` points at, or ``None``."""
+        """The version ``models/latest`` points at, or ``None`` when there is none yet.
+
+        A ``latest`` that is not a symlink to one of this worker's ``vN`` folders (edited by
+        hand, or written by something else) is an error: the controller would load it.
+        """
         link = self.models / LATEST
         if not link.is_symlink():
+            if link.exists():
+                raise WorkerError(f"{link}: not a symlink to a model version; remove it")
             return None
-        return Path(os.readlink(link)).name
+        target = os.readlink(link)
+        if not _VERSION.match(target) or target not in self.versions():
+            raise WorkerError(
+                f"{link}: points at {target!r}, not at a model version of {self.name}; point it "
+                f"back with `gripnet worker rollback {self.name} vN`"
+            )
+        return target
 
     def set_latest(self, version: str) -> None:
-        """Point ``models/latest`` at ``version`` in one atomic rename."""
-        if not (self.models / version / "manifest.json").is_file():
-            raise WorkerError(
-                f"{self.name}: no model {version} (have {', '.join(self.versions()) or 'none'})"
-            )
+        """Point ``models/latest`` at ``version`` (an existing ``vN``) in one atomic rename."""
+        self.check_version(version)
         tmp = self.models / f".{LATEST}.{os.getpid()}.tmp"
         if tmp.is_symlink() or tmp.exists():
             tmp.unlink()
-        os.symlink(version, tmp)  # relative: the registry can move
+        os.symlink(version, tmp)  # relative and one component: inside the registry
         os.replace(tmp, self.models / LATEST)
 
 
@@ -106,11 +142,7 @@ class Registry:
         self.root = Path(root) if root is not None else default_registry()
 
     def new(self, name: str) -> Worker:
-        if not _NAME.match(name):
-            raise WorkerError(
-                f"worker name {name!r}: use letters, digits, '.', '_' or '-' (up to 64), starting with a letter or digit"
-            )
-        folder = self.root / name
+        folder = self.root / check_name(name)
         if folder.exists():
             raise WorkerError(f"worker {name!r} already exists in {self.root}")
         folder.mkdir(parents=True)
@@ -124,7 +156,7 @@ class Registry:
         return Worker(name, folder)
 
     def get(self, name: str) -> Worker:
-        folder = self.root / name
+        folder = self.root / check_name(name)
         if not (folder / WORKER_FILE).is_file():
             known = ", ".join(w.name for w in self.workers()) or "none"
             raise WorkerError(
@@ -136,5 +168,7 @@ class Registry:
         if not self.root.is_dir():
             return []
         return [
-            Worker(p.name, p) for p in sorted(self.root.iterdir()) if (p / WORKER_FILE).is_file()
+            Worker(p.name, p)
+            for p in sorted(self.root.iterdir())
+            if _NAME.match(p.name) and (p / WORKER_FILE).is_file()
         ]
