@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gripnet.cli._common import ExtendAction
 from gripnet.io.wav import read_wav
 from gripnet.labeling.command import AmbiguousCommandError, NoCommandError, detect_command
 from gripnet.synth.audio import DEFAULT_SNR_DB, scale_to_snr, synth_handover_audio
@@ -113,7 +114,9 @@ def _score(tracks) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=70, help="generated tracks per SNR")
-    parser.add_argument("--snr", type=float, nargs="+", default=[20.0, 10.0, 5.0, 0.0, -5.0])
+    parser.add_argument(
+        "--snr", type=float, action=ExtendAction, nargs="+", default=[20.0, 10.0, 5.0, 0.0, -5.0]
+    )
     parser.add_argument("--espeak-reps", type=int, default=4, help="mixes per espeak fixture")
     parser.add_argument("--seed", type=int, default=2024)
     args = parser.parse_args()

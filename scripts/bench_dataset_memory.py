@@ -231,6 +231,8 @@ def run_child(dataset: Path, backend: str, args: argparse.Namespace) -> dict[str
 
 
 def main(argv: list[str] | None = None) -> int:
+    from gripnet.cli._common import ExtendAction
+
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -246,7 +248,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--num-workers", type=int, default=0)
     p.add_argument("--time-subsample", type=int, default=1)
-    p.add_argument("--backends", nargs="+", default=["pread", "memmap", "memory"])
+    p.add_argument(
+        "--backends", action=ExtendAction, nargs="+", default=["pread", "memmap", "memory"]
+    )
     p.add_argument("--keep", action="store_true", help="keep the built datasets")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--backend", default="pread", help=argparse.SUPPRESS)

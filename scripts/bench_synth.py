@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from gripnet.catalog import OBJECTS
+from gripnet.cli._common import ExtendAction
 from gripnet.synth.generate import generate_dataset, make_glove, recording_seed
 from gripnet.synth.handover import HandoverSpec, child_seed, sample_timeline, synth_frames
 from gripnet.synth.presets import get_preset
@@ -105,7 +106,7 @@ def bench_preset(name: str, seed: int, *, full: bool, end_to_end: bool) -> list[
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--presets", nargs="+", default=["tiny", "paper"])
+    parser.add_argument("--presets", action=ExtendAction, nargs="+", default=["tiny", "paper"])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--full", action="store_true", help="the paper preset's 396 recordings")
     parser.add_argument("--no-end-to-end", action="store_true", help="skip generate_dataset")

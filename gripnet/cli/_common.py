@@ -25,6 +25,28 @@ def progress_factory(
     return wrap
 
 
+class ExtendAction(argparse.Action):
+    """``nargs="+"`` values that accumulate over repetitions (``--meta a=1 --meta b=2``).
+
+    Like ``action="extend"``, except that the values given replace a non-empty default instead
+    of being added to it (``--snr 3`` means 3 only, not the default SNRs and 3). Every option
+    of gripnet's commands that takes several values uses it: a repeated option must never drop
+    what came before.
+    """
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        items = getattr(namespace, self.dest, None)
+        items = [] if items is None or items is self.default else list(items)
+        items.extend(values)
+        setattr(namespace, self.dest, items)
+
+
 def add_subparser(sub: Any, name: str, help: str, description: str) -> argparse.ArgumentParser:
     return sub.add_parser(
         name,

@@ -12,6 +12,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import ExtendAction
+
 DESCRIPTION = """\
 Maximum height h_max = E / (m g) above a body region from which an object of mass m may
 fall without its energy exceeding the region's ISO/TS 15066 permissible energy
@@ -37,7 +39,12 @@ def register(subparsers: Any) -> None:
     )
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument(
-        "--mass", type=_number, nargs="+", metavar="KG", help="object mass(es) in kilograms"
+        "--mass",
+        type=_number,
+        action=ExtendAction,
+        nargs="+",
+        metavar="KG",
+        help="object mass(es) in kilograms (repeatable)",
     )
     what.add_argument(
         "--objects",
@@ -46,7 +53,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--region",
-        action="extend",
+        action=ExtendAction,
         nargs="+",
         metavar="NAME",
         help="body region(s) in reach (default: with --mass the most vulnerable of all "

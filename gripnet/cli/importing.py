@@ -13,10 +13,12 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import ExtendAction
+
 META_HELP = (
     "recording metadata KEY=VALUE: user, object, location, gesture/orientation/hand_relation "
     "(or setting=NAME), mass_kg (looked up for Table 1 objects), command_s (a manual command "
-    "time); other keys become manifest columns (session=2)"
+    "time); other keys become manifest columns (session=2); repeatable, every --meta adds"
 )
 
 
@@ -28,7 +30,9 @@ def _common(p: argparse.ArgumentParser) -> None:
         metavar="DATASET",
         help="dataset folder (created if missing)",
     )
-    p.add_argument("--meta", nargs="+", default=[], metavar="KEY=VALUE", help=META_HELP)
+    p.add_argument(
+        "--meta", action=ExtendAction, nargs="+", default=[], metavar="KEY=VALUE", help=META_HELP
+    )
     p.add_argument("--id", default=None, help="recording id (default from the metadata)")
     p.add_argument(
         "--audio", type=Path, default=None, metavar="WAV", help="audio of the same handover"

@@ -12,6 +12,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import ExtendAction
+
 DESCRIPTION = """\
 Compute a split once from the dataset's manifest, labels and a seed, and save it (default
 DATASET/splits/KIND.json) with a content hash that every result trained on it records.
@@ -62,6 +64,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--within",
+        action=ExtendAction,
         nargs="*",
         default=None,
         metavar="COL",

@@ -14,6 +14,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import ExtendAction
+
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
@@ -36,10 +38,11 @@ def register(subparsers: Any) -> None:
     a.add_argument("paths", type=Path, nargs="+", metavar="PATH")
     a.add_argument(
         "--meta",
+        action=ExtendAction,
         nargs="+",
         default=[],
         metavar="KEY=VALUE",
-        help="object, location, setting, ... of imported files",
+        help="object, location, setting, ... of imported files (repeatable, every --meta adds)",
     )
     a.add_argument("--fps", type=float, default=None, help="frame rate of array files")
     a.add_argument("--topic", default="/haptic_map", help="rosbag topic of the pressure maps")
@@ -59,10 +62,11 @@ def register(subparsers: Any) -> None:
     )
     t.add_argument(
         "--override",
+        action=ExtendAction,
         nargs="+",
         default=[],
         metavar="KEY=VALUE",
-        help="Hydra overrides for the validation runs (e.g. data.time_subsample=5)",
+        help="Hydra overrides for the validation runs (e.g. data.time_subsample=5; repeatable)",
     )
     t.set_defaults(func=_train)
     r = sub.add_parser("report", help="write the worker's HTML report")
