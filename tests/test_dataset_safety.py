@@ -293,6 +293,28 @@ def test_ctrl_c_at_the_commit_leaves_neither_folder_nor_row(tmp_path, monkeypatc
     assert ds.manifest_path.read_text() == before and _names(ds.root) == names
 
 
+def test_an_interrupted_overwrite_keeps_the_earlier_recording(tmp_path, monkeypatch):
+    ds = _labelled(tmp_path)
+    before = (ds.recording_dir("a") / "frames.npy").read_bytes()
+    manifest = ds.manifest_path.read_text()
+
+    def interrupted(self, rows):
+        raise KeyboardInterrupt
+
+    new = load_recording(ds.recording_dir("b"), mmap=False)
+    monkeypatch.setattr(DatasetFolder, "_write_manifest", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        DatasetFolder(ds.root).add(new, "a", overwrite=True)
+    monkeypatch.undo()
+    assert (ds.recording_dir("a") / "frames.npy").read_bytes() == before
+    assert ds.manifest_path.read_text() == manifest and _names(ds.root) == [
+        LOCK_FILE,
+        "a",
+        "b",
+        "manifest.csv",
+    ]
+
+
 def test_a_ctrl_c_during_the_commit_waits_until_folder_and_row_are_both_there(
     tmp_path, monkeypatch
 ):
@@ -357,6 +379,15 @@ def test_repair_leaves_a_folder_that_is_being_written(tmp_path):
         (tmp / "meta.json").write_text("{}")
         assert ds.repair() == [] and tmp.is_dir()
     assert ds.leftovers() == []
+
+
+def test_a_dataset_that_cannot_be_locked_is_an_error_naming_the_lock(tmp_path, capsys):
+    ds = _labelled(tmp_path)
+    (ds.root / LOCK_FILE).unlink()
+    (ds.root / LOCK_FILE).mkdir()  # cannot be opened for writing, whoever runs the test
+    assert main(["-q", "dataset", "remove", str(ds.root), "a"]) == 2
+    assert f"{LOCK_FILE}: cannot take the dataset lock" in capsys.readouterr().err
+    assert [r.id for r in DatasetFolder(ds.root).rows] == ["a", "b"]
 
 
 def test_remove_deletes_folder_and_row(tmp_path):

@@ -181,7 +181,16 @@ class DatasetFolder:
         """
         if not self.root.is_dir():
             raise DatasetError(f"{self.root}: dataset folder does not exist")
-        with exclusive_lock(self.lock_path, f"the dataset lock {self.lock_path}"):
+        with contextlib.ExitStack() as stack:
+            try:
+                stack.enter_context(
+                    exclusive_lock(self.lock_path, f"the dataset lock {self.lock_path}")
+                )
+            except OSError as exc:
+                raise DatasetError(
+                    f"{self.lock_path}: cannot take the dataset lock ({exc.strerror}); changing a "
+                    "dataset needs write access to its folder"
+                ) from None
             self._reload()
             yield
 

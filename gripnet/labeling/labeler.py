@@ -138,7 +138,8 @@ def label_recording(
         update_meta(folder, {"events": events, "labeling": labeling})
     else:
         with dataset.lock():
-            if not any(dataset.recording_dir(r) == folder for r in dataset.rows):
+            here = folder.resolve()
+            if not any(dataset.recording_dir(r).resolve() == here for r in dataset.rows):
                 raise LabelingError(f"{name}: removed from {dataset.root} while being labelled")
             update_meta(folder, {"events": events, "labeling": labeling})
     truth = rec.meta.get("truth") or {}
