@@ -14,6 +14,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import ExtendAction
+
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
@@ -36,10 +38,11 @@ def register(subparsers: Any) -> None:
     a.add_argument("paths", type=Path, nargs="+", metavar="PATH")
     a.add_argument(
         "--meta",
+        action=ExtendAction,
         nargs="+",
         default=[],
         metavar="KEY=VALUE",
-        help="object, location, setting, ... of imported files",
+        help="object, location, setting, ... of imported files (repeatable, every --meta adds)",
     )
     a.add_argument("--fps", type=float, default=None, help="frame rate of array files")
     a.add_argument("--topic", default="/haptic_map", help="rosbag topic of the pressure maps")
@@ -59,10 +62,11 @@ def register(subparsers: Any) -> None:
     )
     t.add_argument(
         "--override",
+        action=ExtendAction,
         nargs="+",
         default=[],
         metavar="KEY=VALUE",
-        help="Hydra overrides for the validation runs (e.g. data.time_subsample=5)",
+        help="Hydra overrides for the validation runs (e.g. data.time_subsample=5; repeatable)",
     )
     t.set_defaults(func=_train)
     r = sub.add_parser("report", help="write the worker's HTML report")
@@ -148,6 +152,7 @@ def _report(args: argparse.Namespace) -> int:
 
 def _list(args: argparse.Namespace) -> int:
     from gripnet.data.manifest import DatasetFolder
+    from gripnet.workers.registry import WorkerError
 
     reg = _registry(args)
     workers = reg.workers()
@@ -157,7 +162,11 @@ def _list(args: argparse.Namespace) -> int:
     print(f"{'worker':<16} {'demos':>5}  {'latest':<7} versions")
     for w in workers:
         n = len(DatasetFolder(w.dataset).rows)
-        print(f"{w.name:<16} {n:>5}  {w.latest() or '-':<7} {', '.join(w.versions()) or '-'}")
+        try:
+            latest = w.latest() or "-"
+        except WorkerError:
+            latest = "broken"  # `worker rollback` repairs it; the others still list
+        print(f"{w.name:<16} {n:>5}  {latest:<7} {', '.join(w.versions()) or '-'}")
     return 0
 
 
@@ -165,7 +174,8 @@ def _rollback(args: argparse.Namespace) -> int:
     from gripnet.deploy import load_classifier
 
     w = _registry(args).get(args.name)
-    load_classifier(w.models / args.version)  # verified before anything points at it
-    w.set_latest(args.version)
+    version = w.check_version(args.version)  # a plain vN of this worker, nothing else
+    load_classifier(w.models / version)  # verified before anything points at it
+    w.set_latest(version)
     print(f"latest    {w.name} -> {args.version}")
     return 0
