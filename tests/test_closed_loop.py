@@ -6,14 +6,26 @@ import hashlib
 import json
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gripnet.catalog import GRIP_SETTINGS, OBJECTS
+from gripnet.control.controller import ControllerConfig, ReleaseController
+from gripnet.control.simulate import (
+    OUTCOMES,
+    draw_trial,
+    run_closed_loop,
+    simulate,
+    training_world,
+    trial_outcome,
+)
 from gripnet.evaluation.intervals import clopper_pearson
+from gripnet.sensors import tekscan_4256e_52x46
 from gripnet.synth.closed_loop import (
     HandoverProcess,
+    ShiftedGlove,
     heldout_grip_position,
     sample_heldout_glove,
 )
@@ -143,6 +155,16 @@ def test_a_release_cannot_rewrite_frames_already_streamed(board_spec):
 # -- outcomes and intervals --------------------------------------------------------------------
 
 
+def test_trial_outcomes_against_ready():
+    kw = {"tolerance_s": 0.1, "late_bound_s": 1.5}
+    assert trial_outcome(None, 10.0, **kw) == "no_release"
+    assert trial_outcome(9.85, 10.0, **kw) == "early"
+    assert trial_outcome(9.95, 10.0, **kw) == "success"
+    assert trial_outcome(11.5, 10.0, **kw) == "success"
+    assert trial_outcome(11.75, 10.0, **kw) == "late"
+    assert trial_outcome(9.95, 10.0, tolerance_s=0.0, late_bound_s=1.5) == "early"
+
+
 def test_clopper_pearson_matches_the_exact_binomial_interval():
     from scipy.stats import binomtest
 
@@ -155,6 +177,108 @@ def test_clopper_pearson_matches_the_exact_binomial_interval():
     for bad in ((-1, 5), (6, 5), (1, 0), (1.5, 5)):
         with pytest.raises(ValueError):
             clopper_pearson(*bad)
+
+
+# -- the controller in the loop ----------------------------------------------------------------
+
+
+class StubModel:
+    """An export stand-in that always returns ``p``, trained on the tiny preset (seed 0)."""
+
+    span = 1
+    threshold = 0.5
+    format = "stub"
+    folder = Path("stub_model")
+
+    def __init__(self, p: float, worker: str | None = None) -> None:
+        self.p = p
+        self.layout = tekscan_4256e_52x46()
+        self.manifest = {
+            "model": {"name": f"always_{p:g}"},
+            "policy": {"period_s": 0.25, "k_consecutive": 2, "min_wait_s": 0.0},
+            "training_data": {
+                "worker": worker,
+                "value_max": None,
+                "contact_level": None,
+                "synth": {
+                    "generator": {"preset": "tiny", "full": True, "seed": 0, "version": "1"},
+                    "recordings": [c.rec_id for c in tiny_preset().recordings],
+                },
+            },
+        }
+
+    def predict_proba(self, frames: np.ndarray) -> float:
+        return self.p
+
+
+def test_a_controller_that_always_releases_drops_the_object():
+    res = simulate(StubModel(1.0), 3, world="heldout", seed=2)
+    s = res["summary"]
+    assert [t["outcome"] for t in res["trials"]] == ["early"] * 3
+    assert s["rates"] == {"success": 0.0, "early": 1.0, "late": 0.0, "no_release": 0.0}
+    assert s["ci95"]["early"] == [pytest.approx(0.025 ** (1 / 3)), 1.0]
+    for t in res["trials"]:
+        # k = 2 consecutive release decisions: the second decision, long before any contact
+        assert t["released_s"] == 0.25 and t["release_minus_ready_s"] < -5
+        assert t["latencies"]["frame_to_command_ms"] > 0
+
+
+def test_a_controller_that_never_releases_stalls_until_ready_plus_ten_seconds():
+    model = StubModel(0.0)
+    world = training_world(model)
+    setup = draw_trial(world, "heldout", 0, 0)
+    process = HandoverProcess(setup.spec, setup.seed, setup.glove)
+    run = run_closed_loop(ReleaseController(model, ControllerConfig()), process)
+    assert run.released_s is None and run.frame_to_command_ms is None
+    assert run.n_warned == 0  # a one-frame window is full from the first frame
+    assert run.n_decisions == math.floor(process.end_s / 0.25) + 1  # up to ready + 10 s
+    res = simulate(model, 2, world="same", seed=0)
+    assert [t["outcome"] for t in res["trials"]] == ["no_release"] * 2
+    assert res["summary"]["rates"]["no_release"] == 1.0
+    assert res["summary"]["release_minus_ready_s"] == {"p50": None, "p95": None, "n": 0}
+
+
+# -- worlds ------------------------------------------------------------------------------------
+
+
+def test_the_heldout_world_differs_from_the_training_world_and_is_deterministic_per_seed():
+    world = training_world(StubModel(0.0))
+    training_users = {u.name for u in world.users}
+    catalogue = {name: set(o.grip_positions) for name, o in OBJECTS.items()}
+    trained_dead = set(world.glove.dead.tolist())
+    for i in range(12):
+        same, held = draw_trial(world, "same", 4, i), draw_trial(world, "heldout", 4, i)
+        assert same.info["user"] in training_users and same.glove is world.glove
+        assert same.info["grip_position"] in catalogue[same.info["object"]]
+        assert (same.info["object"], same.info["location"]) in {
+            (c.object, c.location) for c in world.cells
+        }
+        assert held.info["user"] not in training_users
+        assert held.spec.user.index >= 3  # past the training users and the paper's three
+        assert held.info["location"] is None
+        assert (
+            min(abs(held.info["grip_position"] - q) for q in catalogue[held.info["object"]])
+            >= 0.025
+        )
+        assert isinstance(held.glove, ShiftedGlove) and 0.8 <= held.glove.gain_factor <= 1.2
+        assert set(held.glove.dead.tolist()) != trained_dead
+        assert held.info == draw_trial(world, "heldout", 4, i).info  # deterministic
+    a = [draw_trial(world, "heldout", 4, i).info for i in range(6)]
+    b = [draw_trial(world, "heldout", 5, i).info for i in range(6)]
+    assert all(x["user"] != y["user"] for x, y in zip(a, b, strict=True))
+    hand = [draw_trial(world, "heldout", 4, i).spec.user.hand_scale for i in range(12)]
+    assert len(set(hand)) == 12
+
+
+def test_simulate_is_deterministic_per_seed_apart_from_the_latencies():
+    def strip(res):
+        return [{k: v for k, v in t.items() if k != "latencies"} for t in res["trials"]]
+
+    a = simulate(StubModel(1.0), 2, seed=7)
+    b = simulate(StubModel(1.0), 2, seed=7)
+    c = simulate(StubModel(1.0), 2, seed=8)
+    assert strip(a) == strip(b) and strip(a) != strip(c)
+    assert a["summary"]["world"] == "heldout" and a["summary"]["synthetic"] is True
 
 
 def test_a_heldout_glove_reads_the_same_pressure_differently():
@@ -179,3 +303,17 @@ def test_heldout_grip_positions_cover_the_object_away_from_the_catalogue():
     assert np.abs(pos[:, None] - np.array(board.grip_positions)[None, :]).min() >= 0.025
     glue = np.array([heldout_grip_position(rng, OBJECTS["gorilla_glue"]) for _ in range(50)])
     assert 0.4 <= glue.min() and glue.max() <= 0.6
+
+
+def test_simulate_checks_its_arguments():
+    from gripnet.errors import GripnetError
+
+    for kw, msg in (
+        ({"n": 0}, "--n"),
+        ({"world": "moon"}, "--world"),
+        ({"tolerance_s": -1.0}, "--tolerance"),
+        ({"late_bound_s": 0.0}, "--late-bound"),
+    ):
+        with pytest.raises(GripnetError, match=msg):
+            simulate(StubModel(0.0), **({"n": 1} | kw))
+    assert set(OUTCOMES) == {"success", "early", "late", "no_release"}

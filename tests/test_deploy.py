@@ -305,21 +305,48 @@ def test_cli_control_replays_a_recording_as_json_lines(synthetic_export, tmp_pat
     assert bad.returncode == 2 and "expected replay:PATH" in bad.stderr
 
 
-def test_simulate_reports_rates_and_reaction_times(synthetic_export):
-    from gripnet.control.simulate import simulate
+def test_cli_simulate_writes_the_closed_loop_contract(synthetic_export, tmp_path):
+    from gripnet.cli import main
 
     exp, _ = synthetic_export
-    model = load_classifier(exp.folder)
-    a = simulate(model, 3, seed=1)
-    b = simulate(model, 3, seed=1)
-    assert [t["outcome"] for t in a["trials"]] == [t["outcome"] for t in b["trials"]]
-    assert sum(a["rates"].values()) == pytest.approx(1.0)
-    assert set(a["rates"]) == {"early", "success", "no_release"}
-    assert a["paper"]["success"] == 0.94 and a["synthetic"] is True
-    for t in a["trials"]:
+    out = tmp_path / "trials.json"
+    args = ["-q", "simulate", "--model", str(exp.folder), "--n", "3", "--seed", "1"]
+    assert main([*args, "--world", "same", "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert set(res) == {"summary", "trials"}
+    s = res["summary"]
+    assert {"n", "world", "rates", "ci95", "release_minus_ready_s", "decision_latency_ms"} <= set(s)
+    assert s["n"] == 3 and s["world"] == "same" and s["synthetic"] is True
+    outcomes = ("success", "early", "late", "no_release")
+    assert set(s["rates"]) == set(s["ci95"]) == set(outcomes)
+    assert sum(s["rates"].values()) == pytest.approx(1.0)
+    for o in outcomes:
+        lo, hi = s["ci95"][o]
+        assert 0.0 <= lo <= s["rates"][o] <= hi <= 1.0
+    assert set(s["release_minus_ready_s"]) >= {"p50", "p95"}
+    assert set(s["decision_latency_ms"]) == {"p50", "p99"} and s["decision_latency_ms"]["p50"] > 0
+    assert {"p50", "p99"} <= set(s["frame_to_command_ms"])
+    assert s["tolerances"] == {"tolerance_s": 0.1, "late_bound_s": 1.5, "no_release_after_s": 10.0}
+    assert [t["index"] for t in res["trials"]] == [0, 1, 2]
+    for t in res["trials"]:
+        keys = {"user", "object", "location", "grip_position", "setting", "ready_s", "released_s"}
+        assert keys | {"outcome", "release_minus_ready_s", "latencies"} <= set(t)
+        assert t["outcome"] in outcomes
         assert (t["released_s"] is None) == (t["outcome"] == "no_release")
-        if t["outcome"] == "early":
-            assert t["released_s"] < t["true_release_s"] - a["tolerance_s"]
+        if t["released_s"] is not None:
+            assert t["release_minus_ready_s"] == pytest.approx(
+                t["released_s"] - t["ready_s"], abs=1e-4
+            )
+            assert t["released_s"] <= t["ready_s"] + 10.0
+    # the default world is the held-out one, and the same seed gives the same trials
+    again = tmp_path / "again.json"
+    assert main([*args, "--out", str(again)]) == 0
+    assert main([*args, "--out", str(tmp_path / "again2.json")]) == 0
+    a, b = (json.loads(p.read_text()) for p in (again, tmp_path / "again2.json"))
+    assert a["summary"]["world"] == "heldout"
+    strip = [{k: v for k, v in t.items() if k != "latencies"} for t in a["trials"]]
+    assert strip == [{k: v for k, v in t.items() if k != "latencies"} for t in b["trials"]]
+    assert {t["user"] for t in a["trials"]}.isdisjoint({t["user"] for t in res["trials"]})
 
 
 def test_simulate_refuses_a_model_of_real_data(exports):

@@ -1,6 +1,6 @@
-"""``gripnet simulate``: virtual handover trials of an exported model (the paper's Table 3 test).
+"""``gripnet simulate``: closed-loop virtual handover trials of an exported model.
 
-gripnet simulate --model models/site_a --n 50 --seed 0 [--out trials.json]
+gripnet simulate --model models/site_a --n 500 [--world heldout|same] [--seed S] --out trials.json
 """
 
 from __future__ import annotations
@@ -10,41 +10,65 @@ from pathlib import Path
 from typing import Any
 
 DESCRIPTION = """\
-Each trial is a fresh synthetic handover for the model's worker with a random object, grip
-location and setting, streamed frame by frame through the controller; the virtual robot
-releases when told. Reports the early, success and no-release rates and the reaction-time
-percentiles beside the paper's 94 % / 2 % / 4 % and 0.986 ms. Synthetic: not comparable with
-the paper's numbers, which are from real people.
+Each trial is a fresh synthetic handover streamed frame by frame through the controller. The
+robot holds the object until the controller releases; only then does the load move into the
+receiver's hand. Against ready (the generator's true moment the grip is firm): early = released
+before ready - tolerance (a drop), late = after ready + late bound, no_release = none by
+ready + 10 s, success otherwise; rates with 95 % Clopper-Pearson intervals, release - ready,
+decision compute and frame-to-command latencies.
+
+--world heldout (default): new receivers, grip positions and gloves the model did not train on;
+--world same: new demonstrations of the training data's own cells and glove. Synthetic: not
+comparable with the paper's numbers, which are from real people.
 """
 
 
 def register(subparsers: Any) -> None:
+    from gripnet.control.simulate import DEFAULT_LATE_BOUND_S, DEFAULT_TOLERANCE_S, WORLDS
+
     p = subparsers.add_parser(
         "simulate",
-        help="virtual handover trials of an exported model through the controller",
+        help="closed-loop virtual handover trials of an exported model through the controller",
         description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--model", required=True, type=Path, metavar="DIR")
     p.add_argument("--n", type=int, default=50, help="number of trials")
+    p.add_argument(
+        "--world",
+        choices=WORLDS,
+        default="heldout",
+        help="heldout: receivers, grip positions and gloves not in the training data (default); "
+        "same: the training data's own cells and glove",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--tolerance",
         type=float,
-        default=0.5,
-        help="seconds before the true release moment that still count as success",
+        default=DEFAULT_TOLERANCE_S,
+        help=f"seconds before ready that still count as success (default {DEFAULT_TOLERANCE_S})",
+    )
+    p.add_argument(
+        "--late-bound",
+        type=float,
+        default=DEFAULT_LATE_BOUND_S,
+        help=f"seconds after ready from which a release is late (default {DEFAULT_LATE_BOUND_S})",
     )
     p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
     p.add_argument("--format", default=None, help="which exported file to run")
-    p.add_argument("--out", type=Path, default=None, help="write the trials and summary as JSON")
+    p.add_argument("--out", type=Path, default=None, help="write the summary and trials as JSON")
     p.set_defaults(func=_run)
+
+
+def _ci(lo_hi: list[float]) -> str:
+    return f"[{100 * lo_hi[0]:5.1f}, {100 * lo_hi[1]:5.1f}] %"
 
 
 def _run(args: argparse.Namespace) -> int:
     from gripnet.atomic import write_json_atomic
     from gripnet.cli._common import progress_factory
     from gripnet.control.setup import limit_threads
-    from gripnet.control.simulate import simulate
+    from gripnet.control.simulate import OUTCOMES, simulate
     from gripnet.deploy.loader import load_classifier
 
     limit_threads(args.threads)
@@ -52,22 +76,45 @@ def _run(args: argparse.Namespace) -> int:
     res = simulate(
         model,
         args.n,
+        world=args.world,
         seed=args.seed,
         tolerance_s=args.tolerance,
+        late_bound_s=args.late_bound,
         progress=progress_factory(args, "trials", unit="trial"),
     )
-    r, rt, paper = res["rates"], res["reaction_ms"], res["paper"]
+    s = res["summary"]
     print(
-        f"model     {res['model']} ({res['format']}), worker {res['worker'] or 'all'}, {res['n']} trials (synthetic)"
+        f"model       {s['model']} ({s['format']}), worker {s['worker'] or 'all'}, "
+        f"{s['n']} closed-loop trials, seed {s['seed']} (synthetic)"
     )
-    print(f"{'':10}{'gripnet':>10}{'paper':>10}")
-    for key in ("success", "early", "no_release"):
-        print(f"{key:10}{100 * r[key]:9.1f}%{100 * paper[key]:9.1f}%")
-    if rt["p50"] is not None:
+    print(f"world       {s['world']}: {s['world_description']}")
+    print(f"{'outcome':12}{'rate':>8}   95 % CI (Clopper-Pearson)")
+    for key in OUTCOMES:
+        print(f"{key:12}{100 * s['rates'][key]:7.1f}%   {_ci(s['ci95'][key])}")
+    tol = s["tolerances"]
+    print(
+        f"{'':12}early < ready - {tol['tolerance_s']:g} s, late > ready + {tol['late_bound_s']:g} s, "
+        f"no release by ready + {tol['no_release_after_s']:g} s"
+    )
+    d = s["release_minus_ready_s"]
+    if d["p50"] is not None:
+        print(f"release - ready   p50 {d['p50']:+.2f} s, p95 {d['p95']:+.2f} s ({d['n']} released)")
+    lat, f2c = s["decision_latency_ms"], s["frame_to_command_ms"]
+    if lat["p50"] is not None:
+        print(f"decision compute  p50 {lat['p50']:.3f} ms, p99 {lat['p99']:.3f} ms")
+    if f2c["p50"] is not None:
+        print(f"frame to command  p50 {f2c['p50']:.3f} ms, p99 {f2c['p99']:.3f} ms")
+    if s["decisions_held_on_warnings"]:
         print(
-            f"reaction  p50 {rt['p50']:.3f} ms, p99 {rt['p99']:.3f} ms (paper {paper['reaction_ms']} ms)"
+            f"held on warnings  {s['decisions_held_on_warnings']} of {s['decisions']} decisions "
+            "(window filling, stale, dropped or out-of-range frames, model errors)"
         )
+    paper = s["paper"]
+    print(
+        f"paper (real receivers, open loop; not comparable): success {100 * paper['success']:.0f} %, "
+        f"early {100 * paper['early']:.0f} %, no release {100 * paper['no_release']:.0f} %"
+    )
     if args.out:
         write_json_atomic(args.out, res)
-        print(f"wrote     {args.out}")
+        print(f"wrote       {args.out}")
     return 0
