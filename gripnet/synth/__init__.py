@@ -12,6 +12,9 @@ on are present and can be checked:
 * :mod:`gripnet.synth.handover` -- one demonstration: the timeline (no contact, light touch,
   firming up, spoken command, giver release, holding), the pressure movie and the glove's
   sensor model (noise, 1 psi quantisation, saturation, dead sensels, crosstalk);
+* :mod:`gripnet.synth.closed_loop` -- a handover the controller acts on (the giver holds until
+  told to let go) and the held-out world of new receivers, grip positions and gloves that
+  ``gripnet simulate`` runs it in;
 * :mod:`gripnet.synth.presets` -- which demonstrations a ``tiny`` or ``paper`` dataset holds;
 * :mod:`gripnet.synth.generate` -- writes a whole dataset folder, deterministically by seed.
 

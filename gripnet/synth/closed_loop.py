@@ -114,7 +114,10 @@ class HandoverProcess:
     # -- the stream ------------------------------------------------------------------------
 
     def frames(self) -> Iterator[tuple[float, np.ndarray]]:
-        """``(t, frame)`` in time order up to :attr:`end_s`, reflecting any release so far."""
+        """``(t, frame)`` in time order up to :attr:`end_s`, reflecting any release so far.
+
+        One stream per process: a second call continues where the first one stopped.
+        """
         while self._next < self.n_frames:
             i = self._next
             self._next += 1
