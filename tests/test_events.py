@@ -12,13 +12,13 @@ from gripnet.control.policy import PolicyConfig
 from gripnet.evaluation.calibration import early_threshold, inner_groups, threshold_for_cap
 from gripnet.evaluation.events import (
     EventConfig,
-    clopper_pearson,
     event_outcome,
     event_summary,
     passes_gate,
     trials_to_certify,
     upper_bound,
 )
+from gripnet.evaluation.intervals import clopper_pearson
 from gripnet.evaluation.timing import TimingConfig, replay_release
 from gripnet.recording import LABELS_FILE
 from gripnet.replays import handover_of

@@ -40,6 +40,7 @@ from gripnet.catalog import OBJECTS
 from gripnet.control.controller import ReleaseController, run_replay
 from gripnet.control.setup import controller_config
 from gripnet.errors import GripnetError
+from gripnet.evaluation.events import EventConfig, event_outcome
 from gripnet.evaluation.intervals import clopper_pearson
 
 SIM_STREAM = 11  # spawn key of trial seeds, apart from every stream the generator uses
@@ -62,14 +63,9 @@ def trial_outcome(
     tolerance_s: float = DEFAULT_TOLERANCE_S,
     late_bound_s: float = DEFAULT_LATE_BOUND_S,
 ) -> str:
-    """``early``, ``late``, ``no_release`` or ``success`` of one trial (see the module text)."""
-    if released_s is None:
-        return "no_release"
-    if released_s < ready_s - tolerance_s:
-        return "early"
-    if released_s > ready_s + late_bound_s:
-        return "late"
-    return "success"
+    """``early``, ``late``, ``no_release`` or ``success`` of one trial (see the module text):
+    the per-handover grade the safety gate uses too."""
+    return event_outcome(released_s, ready_s, EventConfig(tolerance_s, late_bound_s))
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from gripnet.evaluation.intervals import clopper_pearson
+
 EVENT_OUTCOMES = ("success", "early", "late", "no_release")
 GATES = ("rate", "bound")
 
@@ -61,18 +63,6 @@ def event_outcome(
     if released_s > ready_s + cfg.late_bound_s:
         return "late"
     return "success"
-
-
-def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Two-sided exact (Clopper-Pearson) interval of a binomial proportion ``k / n``."""
-    from scipy.stats import beta
-
-    if n <= 0:
-        return (math.nan, math.nan)
-    a = (1.0 - confidence) / 2.0
-    lo = 0.0 if k <= 0 else float(beta.ppf(a, k, n - k + 1))
-    hi = 1.0 if k >= n else float(beta.ppf(1.0 - a, k + 1, n - k))
-    return (lo, hi)
 
 
 def upper_bound(k: int, n: int, confidence: float = 0.95) -> float:
@@ -117,7 +107,10 @@ def event_summary(
         "excluded": len(rows) - n,
         "counts": counts,
         "rates": {o: (counts[o] / n if n else math.nan) for o in EVENT_OUTCOMES},
-        "ci95": {o: list(clopper_pearson(counts[o], n)) for o in EVENT_OUTCOMES},
+        "ci95": {
+            o: list(clopper_pearson(counts[o], n)) if n else [math.nan, math.nan]
+            for o in EVENT_OUTCOMES
+        },
         "early_upper95": upper_bound(counts["early"], n),
         "release_minus_ready_s": _quantiles(
             [r.get("release_minus_ready_s", r.get("minus_release_s")) for r in graded], (50, 95)
