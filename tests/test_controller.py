@@ -253,3 +253,81 @@ def test_a_pushed_frame_is_copied_so_a_reused_driver_buffer_cannot_change_the_wi
     buf[LAYOUT.mask] = np.nan  # the driver writes its next (bad) frame into the same buffer
     c.decide(0.0)
     assert np.isfinite(seen[0]).all() and seen[0][0][LAYOUT.mask].max() == 2.0
+
+
+def _one_frame():
+    return np.full(LAYOUT.shape, 5.0, dtype=np.float32) * LAYOUT.mask
+
+
+def _push_until(c, t0, t1):
+    """A steady stream from ``t0`` to ``t1`` (inclusive) at ``FPS``."""
+    for i in range(round(t0 * FPS), round(t1 * FPS) + 1):
+        c.push(_one_frame(), i / FPS)
+
+
+def test_a_dead_stream_inside_the_timeout_is_not_released_on_the_same_frame_twice():
+    cfg = ControllerConfig(timeout_s=0.5, period_s=0.25, k_consecutive=2)
+    c = ReleaseController(always(0.99), cfg)
+    c.push(_one_frame(), 10.00)
+    first, second = c.decide(10.10), c.decide(10.35)
+    assert first.decision == "hold" and not first.warnings and first.p_release == 0.99
+    assert second.decision == "hold"
+    assert any("no new frame since the last decision" in w for w in second.warnings)
+    assert second.p_release is None  # the model is not even asked on an old frame
+    assert c.decide(10.60).decision == "hold"  # then the stream is stale
+    # the stream comes back (after a reported drop): k fresh decisions, each on a newer
+    # frame, release
+    _push_until(c, 10.65, 10.85)
+    assert any("dropped frames" in w for w in c.decide(10.85).warnings)
+    _push_until(c, 10.90, 11.10)
+    assert c.decide(11.10).decision == "hold"  # one counted decision of two
+    _push_until(c, 11.15, 11.35)
+    assert c.decide(11.35).decision == "release"
+
+
+def test_frames_stamped_ahead_of_the_decision_clock_are_a_fault_and_never_release():
+    cfg = ControllerConfig(timeout_s=0.5, period_s=0.25, k_consecutive=2)
+    c = ReleaseController(always(0.99), cfg)
+    for t in (15.00, 15.01, 15.02, 15.03, 15.04):  # the glove's clock runs 5 s ahead
+        c.push(_one_frame(), t)
+    ds = [c.decide(t) for t in np.arange(10.0, 13.01, 0.25)]
+    assert len(ds) == 13 and all(d.decision == "hold" for d in ds)
+    assert all(any("clock fault" in w and "ahead" in w for w in d.warnings) for d in ds)
+    assert all(d.p_release is None for d in ds)
+    # once the source's frames are on the decision clock again, the window refills and the
+    # controller decides normally
+    _push_until(c, 13.10, 13.30)
+    d1 = c.decide(13.30)
+    _push_until(c, 13.35, 13.55)
+    d2 = c.decide(13.55)
+    assert not d1.warnings and d2.decision == "release"
+
+
+def test_a_frame_within_the_clock_tolerance_is_not_a_fault():
+    c = ReleaseController(always(0.99), ControllerConfig(k_consecutive=1, clock_tolerance_s=0.05))
+    c.push(_one_frame(), 10.04)
+    d = c.decide(10.0)
+    assert d.decision == "release" and not d.warnings
+    with pytest.raises(ValueError, match="clock_tolerance_s"):
+        ControllerConfig(clock_tolerance_s=-1.0)
+
+
+def test_rearm_starts_the_next_handover_and_reset_forgets_the_source():
+    c = ReleaseController(always(0.99), ControllerConfig(k_consecutive=1))
+    other = layout_from_mask(np.ones(LAYOUT.shape, bool), fps=FPS)
+    _push_until(c, 1.0, 1.0)
+    assert c.decide(1.0).decision == "release"
+    _push_until(c, 1.05, 1.25)
+    assert c.decide(1.25).decision == "release"  # latched
+    c.rearm()
+    d = c.decide(1.3)
+    assert d.decision == "hold" and d.released_at is None
+    _push_until(c, 1.30, 1.5)
+    assert c.decide(1.5).decision == "release"
+    c.check_source_layout(other)
+    c.rearm()  # the source is the same: its layout mismatch stays
+    _push_until(c, 1.55, 1.75)
+    assert any("layout mismatch" in w for w in c.decide(1.75).warnings)
+    c.reset()  # a new source (checked again by the caller), on its own clock
+    _push_until(c, 0.0, 0.0)
+    assert c.decide(0.0).decision == "release"

@@ -14,8 +14,9 @@ DESCRIPTION = """\
 Every --period seconds take the newest frames, check them, classify, apply the release policy
 (k consecutive release decisions, optional minimum wait after first contact, latched) and emit
 one JSON object per decision: t, decision (hold|release), p_release, latency_ms, warnings.
-Anything in doubt (stale stream, dropped frames, NaN or out-of-range values, a layout
-mismatch, a model error) gives hold and a warning. Sources: replay:PATH (a recording folder
+Anything in doubt (stale stream, no new frame since the last decision, a frame stamped ahead
+of the decision clock, dropped frames, NaN or out-of-range values, a layout mismatch, a model
+error) gives hold and a warning. Sources: replay:PATH (a recording folder
 or a rosbag2). Sinks: stdout (default), a file of JSON lines, or bag:PATH (a rosbag2 of
 std_msgs/String JSON decisions on /gripnet/release). For live drivers use the Python API
 (gripnet.control.controller.ReleaseController.push / decide).
@@ -52,6 +53,14 @@ def register(subparsers: Any) -> None:
         "--speed", type=_speed, default=1.0, help="replay speed: X times real time, or max"
     )
     p.add_argument("--timeout", type=float, default=0.5, help="hold when the newest frame is older")
+    p.add_argument(
+        "--clock-tolerance",
+        type=float,
+        default=None,
+        metavar="S",
+        help="hold (a clock fault) when a frame is stamped more than S seconds ahead of the "
+        "decision time (default 0.05)",
+    )
     p.add_argument(
         "--k",
         type=int,
@@ -95,6 +104,7 @@ def _run(args: argparse.Namespace) -> int:
         k_consecutive=args.k,
         min_wait_s=args.min_wait,
         max_value=args.max_value,
+        clock_tolerance_s=args.clock_tolerance,
     )
     controller = ReleaseController(model, cfg)
     controller.check_source_layout(layout)

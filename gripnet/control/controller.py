@@ -4,7 +4,7 @@ Every control period the controller takes the newest frames, checks them, classi
 window, applies the :class:`~gripnet.control.policy.ReleasePolicy` and emits one decision::
 
     {"t": 12.25, "decision": "hold", "p_release": 0.03, "latency_ms": 0.21,
-     "warnings": [], "frame_t": 12.25, "released_at": null}
+     "warnings": [], "frame_t": 12.25, "released_at": null, "model_warnings": []}
 
 ``t`` is the decision time and ``frame_t`` the newest frame's time, both in seconds on the
 stream's clock (from the recording's first frame in a replay). It holds, and says why in
@@ -12,6 +12,13 @@ stream's clock (from the recording's first frame in a replay). It holds, and say
 
 * no frame has arrived yet, or the window is not full yet (after start or after a fault);
 * the newest frame is older than ``timeout_s`` (a stale stream);
+* no frame arrived since the previous decision that counted: every decision that counts
+  toward the policy's ``k`` must see a newer frame than the one before it, so a stream that
+  died inside the timeout is never released on the same frame twice;
+* the newest frame is stamped ahead of the decision time by more than ``clock_tolerance_s``
+  (or half a frame period, if larger): the source's clock and the controller's disagree (a
+  glove driver's ``header.stamp`` on another clock), and a frame from the future would switch
+  the stale check off. The window is emptied and refills from frames on the decision clock;
 * frames were dropped (two frames further apart than ``max_gap_frames`` frame periods) or a
   frame's time did not advance;
 * a frame holds NaN, infinite, negative or out-of-range (> ``max_value``) values in a real
@@ -20,7 +27,12 @@ stream's clock (from the recording's first frame in a replay). It holds, and say
 
 A faulty frame empties the window, so decisions resume only once ``span`` good frames in a
 row have arrived, and every fault resets the policy's run of consecutive release decisions.
-A release is latched: once the robot has let go, the decision stays ``release``.
+A release is latched: once the robot has let go, the decision stays ``release`` until
+:meth:`ReleaseController.rearm` starts the next handover on the same stream
+(:meth:`ReleaseController.reset` forgets the stream too, for a new source).
+
+``model_warnings`` are about the model, not the moment: a model loaded although it did not
+qualify (``--allow-unqualified``) says so in every decision. They do not make a decision hold.
 
 Drivers push frames with :meth:`ReleaseController.push` (any thread) and ask for decisions
 with :meth:`ReleaseController.decide`; :func:`run_replay` and :func:`run_realtime` are the two
@@ -66,12 +78,18 @@ class ControllerConfig:
     min_wait_s: float = 0.0
     threshold: float | None = None  # None: the model's exported threshold
     contact_level: float | None = None  # pressure sum that counts as contact (min wait)
+    # How far a frame's time may run ahead of the decision time before the clocks are taken
+    # to disagree (a fault): two machines' clocks, each synchronised to a few ms.
+    clock_tolerance_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("period_s", "timeout_s", "max_gap_frames"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"controller {name} must be a positive number, got {v!r}")
+        tol = self.clock_tolerance_s
+        if not (tol >= 0 and math.isfinite(tol)):
+            raise ValueError(f"controller clock_tolerance_s must be a number >= 0, got {tol!r}")
         if self.max_value is not None and not self.max_value > 0:
             raise ValueError(f"controller max_value must be > 0, got {self.max_value!r}")
         if self.min_wait_s > 0 and self.contact_level is None:
@@ -87,6 +105,7 @@ class Decision:
     warnings: list[str] = field(default_factory=list)
     frame_t: float | None = None
     released_at: float | None = None
+    model_warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -119,17 +138,37 @@ class ReleaseController:
         self._lock = threading.Lock()
         self._mask = self.layout.mask
         self._frame_dt = 1.0 / float(self.layout.fps)
+        # A frame's time is only known to half a frame period (a replay decides at the tick
+        # nearest the frame), so the clock check never fires inside that.
+        self._ahead_tol = max(cfg.clock_tolerance_s, 0.5 * self._frame_dt)
+        self.model_warnings = [str(w) for w in getattr(model, "warnings", ())]
         self.reset()
 
     def reset(self) -> None:
+        """Forget everything about the source: the next frames may come from a new one."""
         with self._lock:
-            self._frames: deque[np.ndarray] = deque(maxlen=self.span)
             self._last_t: float | None = None
             self._pending: list[str] = []
             self._persistent: list[str] = []
-            self._contact_from: float | None = None
-            self.contact_s: float | None = None
-            self.policy.reset()
+            self._rearm_locked()
+
+    def rearm(self) -> None:
+        """Start the next handover on the same stream: hold until ``k`` fresh decisions.
+
+        The release latch, the policy's run, the window, the contact time and the last
+        counted frame are reset; the stream's clock and the source's layout check are kept.
+        """
+        with self._lock:
+            self._rearm_locked()
+
+    def _rearm_locked(self) -> None:
+        self._frames: deque[np.ndarray] = deque(maxlen=self.span)
+        self._window_t: float | None = None  # time of the newest frame in the window
+        self._counted_t: float | None = None  # newest frame of the last counted decision
+        self._ahead_t: float | None = None  # a frame stamped ahead of the decision clock
+        self._contact_from: float | None = None
+        self.contact_s: float | None = None
+        self.policy.reset()
 
     def check_source_layout(self, layout: SensorLayout) -> None:
         """A source whose layout differs from the model's makes every decision hold."""
@@ -164,20 +203,21 @@ class ReleaseController:
                 elif gap > self.config.max_gap_frames * self._frame_dt:
                     n = round(gap / self._frame_dt) - 1
                     self._pending.append(f"dropped frames: ~{n} missing before t={t:.3f} s")
-                    self._frames.clear()
+                    self._clear_window()
             advanced = self._last_t is None or t > self._last_t
             if advanced:
                 # A refused frame still shows the stream is alive: the next good frame is
                 # not reported as a drop, and the window refills from it.
                 self._last_t = float(t)
+                self._ahead_t = None
             if problem:
                 self._pending.append(problem)
-                self._frames.clear()
-                self._contact_from = None
+                self._clear_window()
                 return False
             # A copy: a driver may reuse its buffer, and the window must hold what was checked.
             frame = np.array(frame, copy=True)
             self._frames.append(frame)
+            self._window_t = float(t)
             self._track_contact(frame, float(t))
             return True
 
@@ -185,8 +225,12 @@ class ReleaseController:
         """A frame arrived that could not even be decoded: treat it as a faulty frame."""
         with self._lock:
             self._pending.append(reason)
-            self._frames.clear()
-            self._contact_from = None
+            self._clear_window()
+
+    def _clear_window(self) -> None:
+        self._frames.clear()
+        self._window_t = None
+        self._contact_from = None
 
     def _frame_problem(self, frame: Any) -> str | None:
         shape = getattr(frame, "shape", None)
@@ -225,10 +269,30 @@ class ReleaseController:
         with self._lock:
             warnings = [*self._persistent, *self._pending]
             self._pending = []
-            frames = list(self._frames)
             last_t = self._last_t
+            if last_t is not None and last_t - now > self._ahead_tol:
+                # The frames' clock runs ahead of ours: "newest frame age" means nothing, so
+                # drop the window and the stream's time, and take frames afresh.
+                self._ahead_t = last_t
+                self._last_t = None
+                self._clear_window()
+            ahead_t = self._ahead_t
+            frames = list(self._frames)
+            window_t = self._window_t
+            counted_t = self._counted_t
         p: float | None = None
-        if last_t is None:
+        if ahead_t is not None and ahead_t - now > self._ahead_tol:
+            warnings.append(
+                f"clock fault: a frame stamped {ahead_t:.3f} s is {ahead_t - now:.3f} s ahead of "
+                f"the decision time {now:.3f} s (tolerance {self._ahead_tol:g} s); the source "
+                "and the controller must share a clock"
+            )
+        elif ahead_t is not None:
+            warnings.append(
+                f"stale stream: no frame since one stamped {ahead_t:.3f} s, ahead of the "
+                "decision clock"
+            )
+        elif last_t is None:
             warnings.append("no frame yet")
         elif now - last_t > self.config.timeout_s:
             warnings.append(
@@ -236,6 +300,10 @@ class ReleaseController:
             )
         elif len(frames) < self.span:
             warnings.append(f"filling the window: {len(frames)} of {self.span} frames")
+        elif counted_t is not None and window_t is not None and window_t <= counted_t:
+            warnings.append(
+                f"no new frame since the last decision (newest frame t={window_t:.3f} s)"
+            )
         if not warnings:
             try:
                 out = self.model.predict_proba(np.stack(frames))
@@ -246,6 +314,9 @@ class ReleaseController:
             except Exception as exc:  # any model failure is a hold, never a crash or a release
                 warnings.append(f"model error: {type(exc).__name__}: {exc}")
                 p = None
+        if not warnings:
+            with self._lock:
+                self._counted_t = window_t
         released = self.policy.step(
             math.nan if p is None else p,
             now,
@@ -260,6 +331,7 @@ class ReleaseController:
             warnings=warnings,
             frame_t=None if last_t is None else round(last_t, 6),
             released_at=self.policy.release_t,
+            model_warnings=list(self.model_warnings),
         )
 
 

@@ -43,6 +43,7 @@ def controller_config(
     min_wait_s: float | None = None,
     max_value: float | None = None,
     threshold: float | None = None,
+    clock_tolerance_s: float | None = None,
 ) -> ControllerConfig:
     """Controller settings: the caller's where given, else the export's policy and data."""
     policy = manifest.get("policy") or {}
@@ -59,6 +60,7 @@ def controller_config(
         min_wait_s=float(policy.get("min_wait_s", 0.0) if min_wait_s is None else min_wait_s),
         threshold=threshold,
         contact_level=data.get("contact_level"),
+        **({} if clock_tolerance_s is None else {"clock_tolerance_s": float(clock_tolerance_s)}),
     )
 
 
