@@ -331,3 +331,35 @@ def test_rearm_starts_the_next_handover_and_reset_forgets_the_source():
     c.reset()  # a new source (checked again by the caller), on its own clock
     _push_until(c, 0.0, 0.0)
     assert c.decide(0.0).decision == "release"
+
+
+def test_the_ros_node_logic_runs_two_handovers_armed_released_rearmed():
+    """``ReleaseNode`` without ROS: a release latches until a re-arm, then the next handover."""
+    from gripnet.ros.node import ReleaseNode
+
+    node = ReleaseNode(always(0.99), ControllerConfig(k_consecutive=2))
+
+    def run(t0, t1):
+        out = []
+        for i in range(round(t0 * FPS), round(t1 * FPS) + 1):
+            node.on_frame(_one_frame(), i / FPS)
+            if i % 5 == 0:  # a tick every 0.25 s
+                out.append(node.tick(i / FPS))
+        return out
+
+    first = run(0.0, 1.0)
+    assert [d["decision"] for d in first] == ["hold", "release", "release", "release", "release"]
+    assert [d["state"] for d in first] == ["armed"] + ["released"] * 4
+    assert {d["handover"] for d in first} == {1} and node.state == "released"
+    assert "re-armed: handover 2" in node.rearm()
+    assert node.state == "armed"
+    after = node.tick(1.05)
+    assert after["decision"] == "hold" and after["state"] == "armed" and after["handover"] == 2
+    second = run(1.05, 2.0)
+    states = [d["state"] for d in second]
+    assert states[0] == "armed" and states[-1] == "released"
+    n_hold = states.index("released")
+    assert n_hold >= 1  # k fresh decisions again, not released at once
+    assert all(d["handover"] == 2 for d in second)
+    assert "re-armed while armed" in (node.rearm(), node.rearm())[1]
+    assert node.handover == 4

@@ -305,6 +305,34 @@ def test_cli_control_replays_a_recording_as_json_lines(synthetic_export, tmp_pat
     assert bad.returncode == 2 and "expected replay:PATH" in bad.stderr
 
 
+def test_cli_control_replays_several_sources_as_one_handover_each(synthetic_export, tmp_path):
+    from gripnet.cli import main
+
+    exp, ds = synthetic_export
+    recs = sorted(p for p in ds.iterdir() if (p / "meta.json").is_file())[:2]
+    sink = tmp_path / "two.jsonl"
+    args = ["-q", "control", "--model", str(exp.folder), "--speed", "max", "--sink", str(sink)]
+    assert main([*args, "--source", f"replay:{recs[0]}", "--source", f"replay:{recs[1]}"]) == 0
+    lines = [json.loads(x) for x in sink.read_text().splitlines()]
+    assert [d["handover"] for d in lines] == [1] * 120 + [2] * 120
+    assert {d["source"] for d in lines[:120]} == {str(recs[0])}
+    for n in (1, 2):
+        part = [d for d in lines if d["handover"] == n]
+        assert part[0]["t"] == 0.0 and part[0]["decision"] == "hold"  # not latched from before
+        released = [d for d in part if d["decision"] == "release"]
+        assert released, f"handover {n} never released"
+        assert released == part[len(part) - len(released) :]
+    # each handover decides as a replay of its source alone
+    alone = tmp_path / "alone.jsonl"
+    assert main([*args[:-1], str(alone), "--source", f"replay:{recs[1]}"]) == 0
+    want = [json.loads(x) for x in alone.read_text().splitlines()]
+
+    def strip(ds_):
+        return [{k: v for k, v in d.items() if k not in ("latency_ms", "handover")} for d in ds_]
+
+    assert strip(lines[120:]) == strip(want)
+
+
 def test_simulate_reports_rates_and_reaction_times(synthetic_export):
     from gripnet.control.simulate import simulate
 
@@ -354,8 +382,8 @@ def test_control_replays_a_rosbag_into_a_rosbag_and_matches_the_folder_replay(
         ]
     want = [json.loads(x) for x in from_folder.read_text().splitlines()]
 
-    def strip(ds_):
-        return [{k: v for k, v in d.items() if k != "latency_ms"} for d in ds_]
+    def strip(ds_):  # the source's path differs (a folder, a bag); the decisions must not
+        return [{k: v for k, v in d.items() if k not in ("latency_ms", "source")} for d in ds_]
 
     assert strip(got) == strip(want) and len(got) == 120
     assert main([*base, "--source", f"replay:{bag}", "--sink", f"bag:{from_bag}"]) == 2  # exists

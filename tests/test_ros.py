@@ -194,3 +194,73 @@ def test_node_holds_and_says_why_when_the_publisher_stops(ros_env, exported, tmp
     assert all(d["decision"] == "hold" for d in status) and all(c is False for c in commands)
     stale = [d for d in status if any("stale stream" in w for w in d["warnings"])]
     assert len(stale) >= 5  # the node keeps deciding, holding, and says why
+
+
+@pytest.mark.slow  # two handovers played in real time (about 30 s)
+def test_node_runs_two_handovers_rearmed_by_the_service_and_the_topic(ros_env, exported, tmp_path):
+    model, held, events = exported
+    env, name = ros_env, "gripnet_c"
+    contact, release = events["contact_s"], events["release_s"]
+    subprocess.run(["rosparam", "set", f"/{name}/threshold", "0.5"], env=env, check=True)
+    log = tmp_path / f"{name}.jsonl"
+    listener = subprocess.Popen([sys.executable, "-c", LISTENER, str(log)], env=env)
+    node = _gripnet("ros-node", "--model", str(model), "--period", "0.1", "--name", name, env=env)
+    time.sleep(4.0)  # node and listener registered
+
+    def handover() -> None:
+        play = _gripnet(
+            "ros-play",
+            str(held),
+            "--start",
+            str(contact - 1.0),
+            "--stop-after",
+            str(release + 3.0),
+            env=env,
+            stdout=subprocess.DEVNULL,
+        )
+        play.wait(timeout=60)
+        time.sleep(1.0)
+
+    try:
+        handover()
+        reply = subprocess.run(
+            ["rosservice", "call", f"/{name}/rearm"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert reply.returncode == 0, reply.stderr
+        assert "success: True" in reply.stdout and "handover 2" in reply.stdout, reply.stdout
+        time.sleep(0.5)
+        handover()
+        subprocess.run(
+            ["rostopic", "pub", "-1", f"/{name}/rearm", "std_msgs/Empty", "{}"],
+            env=env,
+            check=True,
+            capture_output=True,
+            timeout=30,
+        )
+        time.sleep(1.0)
+    finally:
+        for p in (node, listener):
+            p.terminate()
+            p.wait(timeout=10)
+    rows = [json.loads(x) for x in log.read_text().splitlines()]
+    status = [json.loads(r["data"]) for r in rows if r["topic"] == "status"]
+    commands = [r["data"] for r in rows if r["topic"] == "release"]
+    by = {n: [d for d in status if d["handover"] == n] for n in (1, 2, 3)}
+    for n in (1, 2):
+        states = [d["state"] for d in by[n]]
+        assert states and states[0] == "armed", (n, states[:3])
+        assert "released" in states, f"handover {n} was never released"
+        first = states.index("released")
+        # released stays released until the re-arm, and only a release decision releases
+        assert set(states[first:]) == {"released"}
+        assert all((d["decision"] == "release") == (d["state"] == "released") for d in by[n])
+    # the second handover starts holding: re-armed, not released at once
+    assert by[2][0]["decision"] == "hold"
+    assert by[3] and all(d["state"] == "armed" and d["decision"] == "hold" for d in by[3])
+    # the command follows the state: False, True (1st release), False (re-armed), True, False
+    changes = [c for i, c in enumerate(commands) if i == 0 or c != commands[i - 1]]
+    assert changes == [False, True, False, True, False], changes

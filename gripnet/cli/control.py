@@ -2,6 +2,7 @@
 
 gripnet control --model models/site_a --source replay:datasets/synthetic_tiny/u1-... --speed max
 gripnet control --model models/site_a --source replay:REC --sink decisions.jsonl --speed 1
+gripnet control --model models/site_a --source replay:REC1 --source replay:REC2 --speed max
 """
 
 from __future__ import annotations
@@ -16,10 +17,13 @@ Every --period seconds take the newest frames, check them, classify, apply the r
 one JSON object per decision: t, decision (hold|release), p_release, latency_ms, warnings.
 Anything in doubt (stale stream, no new frame since the last decision, a frame stamped ahead
 of the decision clock, dropped frames, NaN or out-of-range values, a layout mismatch, a model
-error) gives hold and a warning. Sources: replay:PATH (a recording folder
-or a rosbag2). Sinks: stdout (default), a file of JSON lines, or bag:PATH (a rosbag2 of
-std_msgs/String JSON decisions on /gripnet/release). For live drivers use the Python API
-(gripnet.control.controller.ReleaseController.push / decide).
+error) gives hold and a warning. Sources: replay:PATH (a recording folder or a rosbag2);
+repeat --source to replay several, one handover each: the controller is re-armed and the
+stream forgotten between them, and every decision names its "handover" (1, 2, ...) and
+"source". Sinks: stdout (default), a file of JSON lines, or bag:PATH (a rosbag2 of
+std_msgs/String JSON decisions on /gripnet/release, one source after the other in time).
+For live drivers use the Python API (gripnet.control.controller.ReleaseController.push /
+decide / rearm).
 """
 
 
@@ -43,7 +47,13 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--model", required=True, type=Path, metavar="DIR")
-    p.add_argument("--source", required=True, metavar="SOURCE", help="replay:PATH")
+    p.add_argument(
+        "--source",
+        required=True,
+        action="append",
+        metavar="SOURCE",
+        help="replay:PATH (repeat for several handovers, replayed one after the other)",
+    )
     p.add_argument(
         "--sink", default="stdout", metavar="SINK", help="stdout, a file of JSON lines, or bag:PATH"
     )
@@ -88,15 +98,21 @@ def register(subparsers: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from gripnet.control.controller import ReleaseController, run_replay
-    from gripnet.control.setup import controller_config, limit_threads, open_replay, open_sink
+    from gripnet.control.setup import (
+        RosbagSink,
+        controller_config,
+        limit_threads,
+        open_replay,
+        open_sink,
+    )
     from gripnet.deploy.loader import load_classifier
     from gripnet.errors import GripnetError
 
-    if not args.source.startswith("replay:"):
-        raise GripnetError(f"--source {args.source!r}: expected replay:PATH")
+    for source in args.source:
+        if not source.startswith("replay:"):
+            raise GripnetError(f"--source {source!r}: expected replay:PATH")
     limit_threads(args.threads)
     model = load_classifier(args.model, format=args.format)
-    frames, layout = open_replay(Path(args.source[len("replay:") :]), model.layout, args.topic)
     cfg = controller_config(
         model.manifest,
         period_s=args.period,
@@ -107,10 +123,22 @@ def _run(args: argparse.Namespace) -> int:
         clock_tolerance_s=args.clock_tolerance,
     )
     controller = ReleaseController(model, cfg)
-    controller.check_source_layout(layout)
     sink = open_sink(args.sink)
     try:
-        run_replay(controller, frames, sink, speed=args.speed)
+        for n, source in enumerate(args.source, start=1):
+            path = Path(source[len("replay:") :])
+            frames, layout = open_replay(path, model.layout, args.topic)
+            # one handover per source: nothing of the previous one (the latch, the window,
+            # the stream's clock) carries over
+            controller.reset()
+            controller.check_source_layout(layout)
+
+            def emit(d: dict[str, Any], n: int = n, path: Path = path) -> None:
+                sink({**d, "handover": n, "source": str(path)})
+
+            decisions = run_replay(controller, frames, emit, speed=args.speed)
+            if isinstance(sink, RosbagSink) and decisions:
+                sink.offset_s += decisions[-1].t + cfg.period_s  # the next source follows
     finally:
         sink.close()
     return 0

@@ -126,8 +126,10 @@ class JsonLinesSink:
 class RosbagSink:
     """Decisions as ``std_msgs/msg/String`` JSON messages on ``topic`` of a new rosbag2.
 
-    Stamped at the decision time (``t`` seconds after ``start_ns``); the bag is written in a
-    temporary folder and moved into place on :meth:`close`, so a crash leaves no half bag.
+    Stamped at the decision time (``t + offset_s`` seconds after ``start_ns``: a caller that
+    replays several sources moves ``offset_s`` on, so they follow each other in the bag); the
+    bag is written in a temporary folder and moved into place on :meth:`close`, so a crash
+    leaves no half bag.
     """
 
     TYPE = "std_msgs/msg/String"
@@ -151,10 +153,11 @@ class RosbagSink:
         self._writer.open()
         self._conn = self._writer.add_connection(topic, self.TYPE, typestore=self._store)
         self._start = int(start_ns)
+        self.offset_s = 0.0
 
     def __call__(self, decision: dict[str, Any]) -> None:
         msg = self._store.types[self.TYPE](data=json.dumps(decision))
-        stamp = self._start + round(float(decision["t"]) * 1e9)
+        stamp = self._start + round((self.offset_s + float(decision["t"])) * 1e9)
         self._writer.write(self._conn, stamp, self._store.serialize_cdr(msg, self.TYPE))
 
     def close(self) -> None:

@@ -1,7 +1,7 @@
 """ROS 1 glue: the release controller as a ROS node, and a player of recordings.
 
 ROS 1 comes from Debian's packages (``ros-core``, ``python3-rospy``, ``python3-std-msgs``,
-``python3-sensor-msgs``), installed for the system Python under
+``python3-sensor-msgs``, ``python3-std-srvs`` for the node's ``~rearm`` service), installed for the system Python under
 ``/usr/lib/python3/dist-packages``. :func:`import_rospy` is the one place that makes them
 importable beside gripnet's own environment: it *appends* that folder to ``sys.path`` (so
 the environment's numpy, torch, ... still win) and only when a ROS command runs -- nothing
@@ -43,6 +43,6 @@ def import_rospy() -> ModuleType:
     except ImportError as exc:
         raise GripnetError(
             f"ROS 1 (rospy) is not installed ({exc}); on Debian: apt install ros-core "
-            "python3-rospy python3-std-msgs python3-sensor-msgs"
+            "python3-rospy python3-std-msgs python3-sensor-msgs python3-std-srvs"
         ) from None
     return rospy
