@@ -40,8 +40,11 @@ def deploy_dataset(tmp_path_factory):
     return root
 
 
-def make_run(folder: Path, dataset: Path, name: str) -> Path:
-    """A run folder as gripnet-train leaves it (resolved config + metrics), without fitting."""
+def make_run(folder: Path, dataset: Path, name: str, early_release: float = 0.0) -> Path:
+    """A run folder as gripnet-train leaves it (resolved config + metrics), without fitting.
+
+    Its metrics state a test ``early_release`` rate at the capped threshold (the cap is 1 %).
+    """
     params, window, optim = MODELS[name]
     model = OmegaConf.to_container(OmegaConf.load(CONF / "model" / f"{name}.yaml"))
     model["params"].update(params)
@@ -61,7 +64,12 @@ def make_run(folder: Path, dataset: Path, name: str) -> Path:
     }
     folder.mkdir(parents=True)
     (folder / "config.yaml").write_text(yaml.safe_dump(cfg))
-    metrics = {"model": name, "split": "location", "split_hash": "f" * 64, "aggregate": {}}
+    metrics = {
+        "model": name,
+        "split": "location",
+        "split_hash": "f" * 64,
+        "aggregate": {"capped": {"early_release_rate": early_release, "accuracy": 0.9}},
+    }
     (folder / "metrics.json").write_text(json.dumps(metrics))
     return folder
 
@@ -406,3 +414,287 @@ def test_control_replays_a_rosbag_into_a_rosbag_and_matches_the_folder_replay(
 
     (row,) = DatasetFolder(tmp_path / "ds2").rows
     assert row.n_frames == 3000 and row.fps == pytest.approx(100.0)
+
+
+# -- qualification: a model that broke the cap is refused unless allowed ----------------------
+
+
+def test_a_run_that_broke_the_cap_exports_unqualified_and_is_refused_unless_allowed(
+    synthetic_export, tmp_path, capsys
+):
+    from gripnet.cli import main
+    from gripnet.control.controller import ReleaseController, run_replay
+    from gripnet.control.setup import controller_config, open_replay
+
+    exp, ds = synthetic_export
+    assert exp.manifest["qualified"] is True  # its run met the 1 % cap (0 %)
+    assert "0.00 % on unseen location <= cap 1 %" in exp.manifest["qualified_reason"]
+    run = make_run(tmp_path / "run", ds, "svm", early_release=0.05)
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg["data"]["time_subsample"] = 10
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "unqualified"
+    bad = export_model(run, out, trainer=dict(TRAINER))
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["qualified"] is False and bad.manifest["qualified"] is False
+    assert m["qualified_reason"] == "test early release 5.00 % on unseen location > cap 1 %"
+    with pytest.raises(ModelLoadError, match="did not qualify .*5.00 %.*--allow-unqualified"):
+        load_classifier(out)
+    with pytest.warns(UserWarning, match="unqualified model"):
+        model = load_classifier(out, allow_unqualified=True)
+    assert model.qualified is False and model.warnings == [
+        f"unqualified model: {m['qualified_reason']}"
+    ]
+    # every decision says so, and the warning does not change what the controller decides
+    rec = sorted(p for p in ds.iterdir() if (p / "meta.json").is_file())[0]
+    frames, _ = open_replay(rec)
+    c = ReleaseController(model, controller_config(model.manifest))
+    ds_ = run_replay(c, frames, lambda d: None)
+    assert ds_ and all(d.model_warnings == model.warnings for d in ds_)
+    # the commands refuse it, or run it with --allow-unqualified
+    capsys.readouterr()
+    for cmd in (
+        ["control", "--model", str(out), "--source", f"replay:{rec}", "--speed", "max"],
+        ["simulate", "--model", str(out), "--n", "1"],
+        ["ros-node", "--model", str(out)],
+    ):
+        assert main(["-q", *cmd]) == 2, cmd
+        assert "did not qualify" in capsys.readouterr().err
+    sink = tmp_path / "d.jsonl"
+    with pytest.warns(UserWarning, match="unqualified model"):
+        args = ["control", "--model", str(out), "--source", f"replay:{rec}", "--speed", "max"]
+        assert main(["-q", *args, "--sink", str(sink), "--allow-unqualified"]) == 0
+    lines = [json.loads(x) for x in sink.read_text().splitlines()]
+    assert len(lines) == 120 and all(x["model_warnings"] == model.warnings for x in lines)
+    with pytest.warns(UserWarning, match="unqualified model"):
+        assert main(["-q", "simulate", "--model", str(out), "--n", "1", "--allow-unqualified"]) == 0
+
+
+def test_manifests_from_before_the_qualified_field_are_judged_by_their_selection(exports):
+    from gripnet.deploy.manifest import qualification
+
+    m = {k: v for k, v in exports["svm"].manifest.items() if not k.startswith("qualified")}
+    m["selection"] = {**m["selection"], "winner": {"model": "svm"}}
+    assert qualification(m)[0] is True
+    m["selection"] = {**m["selection"], "winner": None}
+    m["selection"]["run_aggregate"] = {"capped": {"early_release_rate": 0.02}}
+    ok, why = qualification(m)
+    assert ok is False and "2.00 % on unseen location > cap 1 %" in why
+    m["selection"]["run_aggregate"] = {}
+    assert qualification(m)[0] is False  # no number: not qualified
+
+
+# -- loading the bytes that were hashed ------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "fmt"), [("svm", "joblib"), ("cnn", "torchscript"), ("cnn", "torch.export")]
+)
+def test_the_loaded_model_is_the_file_that_was_hashed_not_a_later_swap(
+    exports, deploy_dataset, tmp_path, monkeypatch, name, fmt
+):
+    import gripnet.deploy.loader as loader
+
+    other = {"svm": "random_forest", "cnn": "gru"}[name]
+    folder = tmp_path / "m"
+    shutil.copytree(exports[name].folder, folder)
+    file = folder / exports[name].manifest["files"][fmt]["file"]
+    intruder = (exports[other].folder / exports[other].manifest["files"][fmt]["file"]).read_bytes()
+    real_hash = loader.sha256_bytes
+    swapped = []
+
+    def hash_then_swap(data):
+        digest = real_hash(data)
+        file.write_bytes(intruder)  # another model lands on disk right after the check
+        swapped.append(True)
+        return digest
+
+    monkeypatch.setattr(loader, "sha256_bytes", hash_then_swap)
+    model = load_classifier(folder, format=fmt)
+    assert swapped and file.read_bytes() == intruder
+    index = DatasetIndex.from_folder(deploy_dataset)
+    x = _histories(index, model.span)
+    want = exports[name].classifier.predict_proba(x[:, :: model.stride])
+    np.testing.assert_allclose(model.predict_proba(x), want, rtol=0, atol=1e-6)
+
+
+# -- report -> export, and the export's folder swap --------------------------------------------
+
+
+def test_export_finds_the_winner_that_gripnet_report_wrote(deploy_dataset, tmp_path):
+    from gripnet.report import DEFAULT_OUT
+    from gripnet.report.winner import WINNER_FILE
+
+    sweep = tmp_path / "sweep"
+    run = make_run(sweep / "0_svm_location", deploy_dataset, "svm")
+    (sweep / DEFAULT_OUT).mkdir()
+    record = {
+        "winner": {"model": "svm", "run_dir": str(run), "early_release_rate": 0.0},
+        "rule_name": "capped",
+        "split": "location",
+        "cap": 0.01,
+    }
+    (sweep / DEFAULT_OUT / WINNER_FILE).write_text(json.dumps(record))
+    exp = export_model(sweep, tmp_path / "out", trainer=dict(TRAINER))
+    assert exp.manifest["selection"]["run_dir"] == str(run.resolve())
+    assert exp.manifest["qualified"] is True
+    assert exp.manifest["qualified_reason"].startswith("the winner of a reported sweep")
+
+
+def test_export_refuses_a_folder_that_is_not_an_earlier_export(exports, deploy_dataset, tmp_path):
+    models = tmp_path / "models"
+    shutil.copytree(exports["svm"].folder, models / "u2")  # an earlier export inside models/
+    (models / "notes.txt").write_text("keep me")
+    before = sorted(p.relative_to(models) for p in models.rglob("*"))
+    run = make_run(tmp_path / "run", deploy_dataset, "svm")
+    with pytest.raises(ExportError, match="not empty and not an earlier export"):
+        export_model(run, models, trainer=dict(TRAINER))
+    assert sorted(p.relative_to(models) for p in models.rglob("*")) == before
+    load_classifier(models / "u2")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ExportError, match="a file, not an export folder"):
+        export_model(run, tmp_path / "file", trainer=dict(TRAINER))
+    from gripnet.cli import main
+
+    assert main(["-q", "export", str(run), "--out", str(models)]) == 2
+    assert (models / "notes.txt").read_text() == "keep me"
+
+
+def test_exports_swap_in_versions_behind_a_symlink(exports, deploy_dataset, tmp_path):
+    import os
+
+    from gripnet.deploy.publish import KEEP
+
+    out = tmp_path / "models" / "site_a"
+    shutil.copytree(exports["svm"].folder, out)  # a plain export folder, as before versions
+    old = (out / "manifest.json").read_text()
+    run = make_run(tmp_path / "run", deploy_dataset, "random_forest")
+    export_model(run, out, trainer=dict(TRAINER))
+    versions = tmp_path / "models" / "site_a.versions"
+    assert out.is_symlink() and os.readlink(out) == "site_a.versions/v2"
+    assert (versions / "v1" / "manifest.json").read_text() == old  # the old one, kept
+    assert load_classifier(out).manifest["model"]["name"] == "random_forest"
+    assert load_classifier(out).folder == (versions / "v2").resolve()
+    for _ in range(2):
+        export_model(run, out, trainer=dict(TRAINER))
+    assert os.readlink(out) == "site_a.versions/v4"
+    assert KEEP == 2 and sorted(p.name for p in versions.iterdir()) == ["v3", "v4"]
+    assert sorted(p.name for p in out.parent.iterdir()) == ["site_a", "site_a.versions"]
+
+
+_KILL_AT = """
+import os, shutil, signal, sys
+from pathlib import Path
+from gripnet.deploy.publish import publish
+step, out, new, fallback = int(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]), sys.argv[4]
+import gripnet.deploy.publish as pub
+if fallback == "1":
+    pub.exchange = lambda a, b: False
+calls = [0]
+def killing(fn):
+    def f(*a, **k):
+        calls[0] += 1
+        if calls[0] == step:
+            os.kill(os.getpid(), signal.SIGKILL)  # a power cut just before this step
+        return fn(*a, **k)
+    return f
+for name in ("rename", "replace", "symlink", "rmdir", "fsync"):
+    setattr(os, name, killing(getattr(os, name)))
+pub.exchange = killing(pub.exchange)
+shutil.rmtree = killing(shutil.rmtree)
+with publish(out) as tmp:
+    for f in new.iterdir():
+        shutil.copyfile(f, tmp / f.name)
+print("steps", calls[0])
+"""
+
+
+@pytest.mark.parametrize("start", ["symlink", "plain", "plain_without_exchange"])
+def test_a_kill_at_any_step_of_the_swap_leaves_a_loadable_export(exports, tmp_path, start):
+    old, new = exports["svm"].folder, exports["random_forest"].folder
+    names = {"svm", "random_forest"}
+    fallback = "1" if start == "plain_without_exchange" else "0"
+
+    def fresh(where):
+        out = where / "site"
+        if start == "symlink":
+            shutil.copytree(old, where / "site.versions" / "v1")
+            (where / "site").symlink_to("site.versions/v1")
+        else:
+            shutil.copytree(old, out)
+        return out
+
+    def attempt(step, where):
+        out = fresh(where)
+        code = [sys.executable, "-c", _KILL_AT, str(step), str(out), str(new), fallback]
+        return subprocess.run(code, capture_output=True, text=True), out
+
+    done, out = attempt(0, tmp_path / "whole")  # no kill: count the steps
+    assert done.returncode == 0, done.stderr
+    n = int(done.stdout.split()[-1])
+    assert load_classifier(out).manifest["model"]["name"] == "random_forest"
+    gaps = 0
+    for step in range(1, n + 1):
+        where = tmp_path / f"kill{step}"
+        proc, out = attempt(step, where)
+        assert proc.returncode == -9, (step, proc.stderr)
+        if not out.exists() and start == "plain_without_exchange":
+            gaps += 1  # the documented moment without the exchange: the old export is kept
+            assert (where / "site.versions" / "v1" / "manifest.json").is_file()
+            continue
+        assert load_classifier(out).manifest["model"]["name"] in names, step
+    assert gaps <= 1 and (gaps == 1) == (start == "plain_without_exchange")
+
+
+@pytest.mark.slow  # synthesises and labels the tiny set, then a sweep (about a minute)
+def test_sweep_report_export_control_with_the_commands_only(tmp_path):
+    import os
+
+    env = dict(os.environ, GRIPNET_ROOT=str(tmp_path))
+
+    def command(*args):
+        proc = subprocess.run(
+            [sys.executable, "-m", *args],
+            env=env,
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=1200,
+        )
+        assert proc.returncode == 0, (args, proc.stderr[-3000:])
+        return proc.stdout
+
+    sweep, site = tmp_path / "sweep", tmp_path / "models" / "site"
+    command(
+        "gripnet.train",
+        "-m",
+        "model=svm",
+        "split=location",
+        "data.time_subsample=20",
+        "eval.time_subsample=5",
+        "save_models=true",
+        "logger=none",
+        "trainer.progress_bar=false",
+        f"hydra.sweep.dir={sweep}",
+    )
+    # the tiny set's svm breaks the default 1 % cap on unseen locations (about 11 %, synthetic):
+    # the flow is under test here, so the report judges by a cap it meets
+    out = command("gripnet", "-q", "report", str(sweep), "--cap", "0.25")
+    assert "winner (capped rule" in out
+    assert (sweep / "report" / "winner.json").is_file() and not (sweep / "winner.json").exists()
+    out = command("gripnet", "-q", "export", str(sweep), "--out", str(site))
+    assert "qualified yes: the winner of a reported sweep" in out
+    manifest = json.loads((site / "manifest.json").read_text())
+    assert manifest["qualified"] is True
+    assert manifest["selection"]["run_dir"] == str((sweep / "0_svm_location").resolve())
+    data = tmp_path / "datasets" / "synthetic_tiny"
+    rec = sorted(p for p in data.iterdir() if (p / "meta.json").is_file())[0]
+    sink = tmp_path / "decisions.jsonl"
+    control = ["control", "--model", str(site), "--source", f"replay:{rec}", "--speed", "max"]
+    command("gripnet", "-q", *control, "--sink", str(sink))
+    decisions = [json.loads(x) for x in sink.read_text().splitlines()]
+    assert decisions and all(not d["model_warnings"] for d in decisions)
+    released = [d for d in decisions if d["decision"] == "release"]
+    assert released and released == decisions[len(decisions) - len(released) :]
+    contact = json.loads((rec / "meta.json").read_text())["events"]["contact_s"]
+    assert released[0]["t"] > contact

@@ -14,6 +14,19 @@ from gripnet.workers.registry import Registry, WorkerError
 FAST = ["--override", "data.time_subsample=10"]
 
 
+def pass_the_gate(monkeypatch, ok=True):
+    """Every candidate qualifies (``ok``) or none does, whatever its numbers.
+
+    The tiny synthetic user's models break the 1 % cap on unseen locations (svm 6.3 %,
+    random forest 5.0 %, mlp 7.5 % with ``FAST``), and a model that breaks the cap never goes
+    live; tests of the registry's flow decide the verdict themselves.
+    """
+    import gripnet.workers.train as wt
+
+    real = wt._score
+    monkeypatch.setattr(wt, "_score", lambda metrics, cap: (ok, *real(metrics, cap)[1:]))
+
+
 @pytest.fixture(scope="module")
 def demos(tmp_path_factory):
     """A new worker's demonstrations: user u1 of the tiny preset (8 recordings), labelled."""
@@ -38,6 +51,7 @@ def run(*args):
 
 
 def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
+    pass_the_gate(monkeypatch)
     reg = str(tmp_path / "workers")
     held_out, first = demos[0], demos[1:]
     assert run("worker", "--registry", reg, "new", "ana") == 0
@@ -139,7 +153,8 @@ def test_too_few_demonstrations_say_what_to_record(demos, tmp_path):
         reg.get("nobody")
 
 
-def test_auto_compares_the_candidates_and_keeps_one(demos, tmp_path, capsys):
+def test_auto_compares_the_candidates_and_keeps_one(demos, tmp_path, capsys, monkeypatch):
+    pass_the_gate(monkeypatch)
     reg = str(tmp_path / "workers")
     assert run("worker", "--registry", reg, "new", "cy") == 0
     assert run("worker", "--registry", reg, "add", "cy", *map(str, demos)) == 0
@@ -167,3 +182,35 @@ def test_auto_compares_the_candidates_and_keeps_one(demos, tmp_path, capsys):
         f"{m}/{k}" for m in ("svm", "random_forest") for k in ("location", "gesture")
     }
     assert run("worker", "--registry", reg, "train", "cy", "--model", "xgboost") == 2
+
+
+def test_a_model_that_did_not_qualify_never_becomes_latest(demos, tmp_path, capsys, monkeypatch):
+    import gripnet.workers.train as wt
+    from gripnet.errors import ModelLoadError
+
+    reg = str(tmp_path / "workers")
+    assert run("worker", "--registry", reg, "new", "di") == 0
+    assert run("worker", "--registry", reg, "add", "di", *map(str, demos)) == 0
+    w = Registry(reg).get("di")
+    train = ["worker", "--registry", reg, "train", "di", "--model", "svm", *FAST]
+    pass_the_gate(monkeypatch)
+    assert run(*train) == 0
+    assert w.latest() == "v1" and load_classifier(w.models / "latest").qualified is True
+    monkeypatch.undo()
+    pass_the_gate(monkeypatch, ok=False)  # the next one breaks the cap
+    capsys.readouterr()
+    assert run(*train) == 1
+    err = capsys.readouterr().err
+    assert "v2 did not qualify" in err and "stays on v1" in err
+    assert w.versions() == ["v1", "v2"] and w.latest() == "v1"
+    summary = wt.last_summary(w, "v2")
+    assert summary["qualified"] is False and summary["latest"] == "v1"
+    manifest = json.loads((w.models / "v2" / "manifest.json").read_text())
+    assert (
+        manifest["qualified"] is False
+        and "no model kept early releases" in (manifest["qualified_reason"])
+    )
+    with pytest.raises(ModelLoadError, match="did not qualify"):
+        load_classifier(w.models / "v2")
+    with pytest.warns(UserWarning, match="unqualified"):
+        assert load_classifier(w.models / "v2", allow_unqualified=True).warnings

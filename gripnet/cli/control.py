@@ -93,6 +93,12 @@ def register(subparsers: Any) -> None:
         "--format", default=None, help="which exported file to run (default: the manifest's)"
     )
     p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
+    p.add_argument(
+        "--allow-unqualified",
+        action="store_true",
+        help="run a model whose manifest says it did not qualify (it broke the early-release "
+        "cap); every decision then carries the warning. For tests and demonstrations only",
+    )
     p.set_defaults(func=_run)
 
 
@@ -112,7 +118,9 @@ def _run(args: argparse.Namespace) -> int:
         if not source.startswith("replay:"):
             raise GripnetError(f"--source {source!r}: expected replay:PATH")
     limit_threads(args.threads)
-    model = load_classifier(args.model, format=args.format)
+    model = load_classifier(
+        args.model, format=args.format, allow_unqualified=args.allow_unqualified
+    )
     cfg = controller_config(
         model.manifest,
         period_s=args.period,

@@ -8,16 +8,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
 DESCRIPTION = """\
-Refit the model that `gripnet report` named in winner.json (or the model of a run folder) on
-all data in its scope (the run's dataset, or one worker's recordings with --worker), choose
-the capped operating threshold on held-back validation recordings, and write OUT atomically:
-model.ts and model.pt2 (torch models) or model.joblib (sklearn models) and manifest.json.
-Load it with gripnet.deploy.load_classifier(OUT). model.joblib is a pickle: load only exports
-you trust; load_classifier refuses a file whose SHA-256 differs from its manifest.
+Refit the model that `gripnet report SWEEP` named in SWEEP/report/winner.json (SWEEP/winner.json
+for older sweeps), or the model of a run folder, on all data in its scope (the run's dataset,
+or one worker's recordings with --worker), choose the capped operating threshold on held-back
+validation recordings, and write model.ts and model.pt2 (torch models) or model.joblib
+(sklearn models) and manifest.json into OUT.versions/vN; once verified, OUT becomes a symlink
+to it in one atomic step (a complete export is at OUT at every instant; the version before is
+kept). OUT must be new, empty or an earlier export: anything else is refused. The manifest
+says whether the model qualified (a sweep's winner does; a run folder does when its test
+early-release rate met its cap); the controller refuses one that did not unless told
+--allow-unqualified. Load it with gripnet.deploy.load_classifier(OUT). model.joblib is a
+pickle: load only exports you trust; load_classifier refuses a file whose SHA-256 differs from
+its manifest.
 """
 
 
@@ -43,7 +51,8 @@ def _run(args: argparse.Namespace) -> int:
     files = ", ".join(
         f"{e['file']} ({e['bytes'] / 1e3:.0f} kB)" for e in manifest["files"].values()
     )
-    print(f"exported  {m['name']} ({m['kind']}) -> {args.out}")
+    where = os.path.realpath(args.out)
+    print(f"exported  {m['name']} ({m['kind']}) -> {args.out} ({where})")
     print(f"files     {files}, manifest.json")
     print(f"window    k={manifest['window']['k']} stride={manifest['window']['stride']}")
     cap = manifest["threshold_rule"]["max_early_release"]
@@ -58,6 +67,14 @@ def _run(args: argparse.Namespace) -> int:
                     for k in ("accuracy", "early_release_rate", "no_release_rate")
                 }
             )
+        )
+    if manifest["qualified"]:
+        print(f"qualified yes: {manifest['qualified_reason']}")
+    else:
+        print(
+            f"qualified NO: {manifest['qualified_reason']}; gripnet control, simulate and "
+            "ros-node refuse it without --allow-unqualified",
+            file=sys.stderr,
         )
     if manifest["training_data"]["synthetic"]:
         print("note      trained on synthetic data")

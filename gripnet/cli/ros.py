@@ -20,7 +20,9 @@ def register(subparsers: Any) -> None:
         help="pressure-map topic (Image or Float32MultiArray)",
     )
     n.add_argument(
-        "--command", default="/gripnet/release", help="latched std_msgs/Bool release command"
+        "--command",
+        default="/gripnet/release",
+        help="latched std_msgs/Bool: true from the release until the node is re-armed",
     )
     n.add_argument("--status", default="/gripnet/status", help="std_msgs/String JSON status")
     n.add_argument("--period", type=float, default=0.25)
@@ -28,6 +30,12 @@ def register(subparsers: Any) -> None:
     n.add_argument("--threads", type=int, default=1)
     n.add_argument(
         "--name", default="gripnet_release", help="ROS node name (its ~parameters live under it)"
+    )
+    n.add_argument(
+        "--allow-unqualified",
+        action="store_true",
+        help="run a model whose manifest says it did not qualify (it broke the early-release "
+        "cap); every decision then carries the warning. For tests and demonstrations only",
     )
     n.set_defaults(func=_node)
     p = subparsers.add_parser("ros-play", help="publish a recording or bag as glove frames (ROS 1)")
@@ -54,7 +62,9 @@ def _node(args: argparse.Namespace) -> int:
     from gripnet.ros.node import run_node
 
     limit_threads(args.threads)
-    model = load_classifier(args.model, format=args.format)
+    model = load_classifier(
+        args.model, format=args.format, allow_unqualified=args.allow_unqualified
+    )
     run_node(
         model,
         input_topic=args.input,

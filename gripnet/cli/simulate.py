@@ -37,6 +37,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
     p.add_argument("--format", default=None, help="which exported file to run")
     p.add_argument("--out", type=Path, default=None, help="write the trials and summary as JSON")
+    p.add_argument(
+        "--allow-unqualified",
+        action="store_true",
+        help="run a model whose manifest says it did not qualify (it broke the early-release "
+        "cap); every decision then carries the warning. For tests and demonstrations only",
+    )
     p.set_defaults(func=_run)
 
 
@@ -48,7 +54,9 @@ def _run(args: argparse.Namespace) -> int:
     from gripnet.deploy.loader import load_classifier
 
     limit_threads(args.threads)
-    model = load_classifier(args.model, format=args.format)
+    model = load_classifier(
+        args.model, format=args.format, allow_unqualified=args.allow_unqualified
+    )
     res = simulate(
         model,
         args.n,

@@ -11,6 +11,7 @@ gripnet worker rollback ana v1
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -129,9 +130,17 @@ def _train(args: argparse.Namespace) -> int:
         print(
             f"          {c['model']:<14} unseen locations: {100 * c['location_accuracy']:.1f} % right, {100 * c['location_early_release']:.2f} % too early"
         )
-    print(f"latest    {w.models / 'latest'} -> {s['version']}")
     for a in s["advice"]:
         print(f"advice    {a}")
+    if not s["qualified"]:
+        where = f"stays on {s['latest']}" if s["latest"] else "is not set: no model is live"
+        print(
+            f"gripnet worker train: {s['version']} did not qualify, so {w.models / 'latest'} "
+            f"{where}; record more demonstrations and train again",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"latest    {w.models / 'latest'} -> {s['version']}")
     return 0
 
 

@@ -1,13 +1,19 @@
 """``gripnet export``: refit a sweep's winner (or a named run's model) and write a deployable
 artifact with its manifest.
 
+The sweep's winner is the one ``gripnet report SWEEP`` recorded in ``SWEEP/report/winner.json``
+(``SWEEP/winner.json`` for older sweeps); the manifest records that it ``qualified``. A run
+folder named directly is exported too, and its manifest records whether the run's test
+early-release rate at the capped threshold met its cap: the loader refuses one that did not.
+
 The scope of the refit is the run's whole dataset, or one worker's recordings with
 ``worker``. A validation part of whole recordings (the run's ``data.val_fraction``, seeded) is
 held back from fitting: torch nets early-stop on it, and the operating threshold is chosen on
 it with the fitted model itself -- the lowest threshold whose early-release rate there stays
 under the run's ``eval.max_early_release`` -- so the threshold in the manifest belongs to the
-model in the file. Nothing is written until every file has been loaded back through
-:func:`~gripnet.deploy.loader.load_classifier` and gives the in-memory model's probabilities.
+model in the file. Nothing is swapped in until every file has been loaded back through
+:func:`~gripnet.deploy.loader.load_classifier` and gives the in-memory model's probabilities;
+then :func:`~gripnet.deploy.publish.publish` makes it the export at ``out`` in one atomic step.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import atomic_dir, json_safe, read_json_object, write_json_atomic
+from gripnet.atomic import json_safe, read_json_object, write_json_atomic
 from gripnet.data.datasets import Samples, select_samples
 from gripnet.data.index import DatasetIndex
 from gripnet.deploy.artifacts import (
@@ -36,15 +42,18 @@ from gripnet.deploy.manifest import (
     FILE_NAMES,
     FORMAT,
     MANIFEST_FILE,
+    judge_run,
     library_versions,
     sha256_file,
 )
+from gripnet.deploy.publish import check_target, publish
 from gripnet.errors import ExportError
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
 from gripnet.models.classifier import GripClassifier, window_frames
 from gripnet.models.registry import model_spec
 
 WINNER_FILE = "winner.json"
+REPORT_DIR = "report"  # gripnet report's default output folder inside a sweep
 # Exported and in-memory probabilities must agree to this (float32 rounding of one model).
 AGREEMENT_ATOL = 1e-5
 # Contact, for the controller's minimum wait: the pressure sum reaches this fraction of the
@@ -61,31 +70,59 @@ class Exported:
     classifier: GripClassifier
 
 
+def winner_file(folder: Path) -> Path | None:
+    """The winner record of a sweep folder: ``report/winner.json`` (what ``gripnet report``
+    writes), else ``winner.json`` (older sweeps, or a report folder named directly)."""
+    for f in (folder / REPORT_DIR / WINNER_FILE, folder / WINNER_FILE):
+        if f.is_file():
+            return f
+    return None
+
+
 def resolve_run(source: str | os.PathLike[str]) -> tuple[Path, dict[str, Any] | None]:
     """The run folder to export and the winner record that chose it (``None`` for a run)."""
     src = Path(source)
     if not src.is_dir():
         raise ExportError(f"{src}: not a folder (expected a sweep folder or a run folder)")
-    if (src / WINNER_FILE).is_file():
-        record = read_json_object(src / WINNER_FILE, ExportError)
+    found = winner_file(src)
+    if found is not None:
+        record = read_json_object(found, ExportError)
         winner = record.get("winner")
         if not winner:
             raise ExportError(
-                f"{src / WINNER_FILE}: names no winner ({record.get('reason') or 'no reason given'}); "
+                f"{found}: names no winner ({record.get('reason') or 'no reason given'}); "
                 "export a run folder of the sweep by name to deploy a model anyway"
             )
+        if not isinstance(winner, dict) or not winner.get("run_dir"):
+            raise ExportError(f"{found}: field 'winner' must name the winner's 'run_dir'")
         run = Path(winner["run_dir"])
         if not run.is_absolute() and not run.is_dir():
             run = src / run.name
+        if not run.is_dir():
+            raise ExportError(
+                f"{found}: the winner's run folder {winner['run_dir']} does not exist (was the "
+                "sweep moved? run `gripnet report` on it again)"
+            )
         return run, record
     if (src / "config.yaml").is_file() and (src / "metrics.json").is_file():
         return src, None
     if any((c / "metrics.json").is_file() for c in src.iterdir() if c.is_dir()):
         raise ExportError(
-            f"{src}: a sweep without {WINNER_FILE}; run `gripnet report {src}` first, or name "
-            "one of its run folders"
+            f"{src}: a sweep without {REPORT_DIR}/{WINNER_FILE}; run `gripnet report {src}` "
+            "first, or name one of its run folders"
         )
-    raise ExportError(f"{src}: neither a sweep (no {WINNER_FILE}) nor a run (no config.yaml)")
+    raise ExportError(
+        f"{src}: neither a sweep (no {REPORT_DIR}/{WINNER_FILE}) nor a run (no config.yaml)"
+    )
+
+
+def _winner_reason(record: dict[str, Any]) -> str:
+    win, cap, split = record["winner"], record.get("cap"), record.get("split")
+    er = win.get("early_release_rate")
+    text = f"the winner of a reported sweep ({record.get('rule_name') or 'its'} rule"
+    if isinstance(er, int | float) and isinstance(cap, int | float):
+        text += f": test early release {100 * er:.2f} % on unseen {split} <= cap {100 * cap:g} %"
+    return text + ")"
 
 
 def _scope(index: DatasetIndex, worker: str | None, where: str) -> list[int]:
@@ -183,10 +220,21 @@ def export_model(
     *,
     worker: str | None = None,
     trainer: dict[str, Any] | None = None,
+    versioned: bool = True,
+    qualification: tuple[bool, str] | None = None,
 ) -> Exported:
-    """Refit and export to folder ``out`` (replaced whole, atomically, once verified)."""
+    """Refit and export to ``out``, swapped in once verified (:mod:`gripnet.deploy.publish`).
+
+    ``versioned=False`` writes a plain folder ``out`` that must not exist yet (a worker's
+    ``models/vN``). The manifest says whether the model ``qualified`` and why: a sweep's
+    winner does; a run folder does when its test early-release rate at the capped threshold
+    met its cap; ``qualification`` ``(qualified, why)`` is the caller's own judgement.
+    """
     from omegaconf import OmegaConf
 
+    check_target(Path(out))  # before minutes of fitting, not after
+    if not versioned and Path(out).exists():
+        raise ExportError(f"{out}: already exists; a new version needs a new folder")
     run, winner = resolve_run(source)
     cfg_path = run / "config.yaml"
     if not cfg_path.is_file():
@@ -222,6 +270,12 @@ def export_model(
     trainer_cfg = {**OmegaConf.to_container(cfg.trainer, resolve=True), **(trainer or {})}
     clf.fit(index, train, val, trainer=trainer_cfg)
     cap = float(cfg.eval.max_early_release)
+    if qualification is not None:
+        qualified, qualified_reason = bool(qualification[0]), str(qualification[1])
+    elif winner is not None:
+        qualified, qualified_reason = True, _winner_reason(winner)
+    else:
+        qualified, qualified_reason = judge_run(metrics.get("aggregate"), cap, metrics.get("split"))
     validation: dict[str, Any] = {"recordings": [index.recordings[p].id for p in val_recs]}
     if val is not None and len(val):
         yv, pv = val.labels(index), clf.predict_samples(index, val)
@@ -241,7 +295,7 @@ def export_model(
     synth_file = data_path / "synth.json"
     synth = read_json_object(synth_file, ExportError) if synth_file.is_file() else None
     out = Path(out)
-    with atomic_dir(out) as tmp:
+    with publish(out, versioned=versioned) as tmp:
         extra: dict[str, Any] = {}
         if spec.kind == "torch":
             files = _write_torch(clf, tmp, check)
@@ -275,6 +329,8 @@ def export_model(
                 "max_early_release": cap,
                 "chosen_on": "the validation recordings, with this model",
             },
+            "qualified": qualified,
+            "qualified_reason": qualified_reason,
             "policy": OmegaConf.to_container(cfg.eval.policy, resolve=True),
             "class_names": list(CLASS_NAMES),
             "training_data": {
@@ -315,7 +371,11 @@ def _verify(
 
     k, stride = manifest["window"]["k"], manifest["window"]["stride"]
     for fmt in manifest["files"]:
-        model = load_classifier(folder, layout=index.layout, window=(k, stride), format=fmt)
+        with warnings.catch_warnings():  # loaded to check it, not to run it
+            warnings.filterwarnings("ignore", message=".*unqualified model", category=UserWarning)
+            model = load_classifier(
+                folder, layout=index.layout, window=(k, stride), format=fmt, allow_unqualified=True
+            )
         got = np.asarray(model.predict_proba(x))
         diff = float(np.max(np.abs(got - ref))) if ref.size else 0.0
         if not diff <= AGREEMENT_ATOL:

@@ -1,16 +1,25 @@
 """Loading an exported model: verify first, deserialise second, check against the caller.
 
-:func:`load_classifier` reads ``manifest.json``, computes the SHA-256 of the model file and
-compares it with the manifest *before* the file is deserialised (``model.joblib`` is a pickle:
-loading a tampered one would run its code), checks the versions of the libraries that read
-it, then loads it and checks the layout and window against the caller's. Every failure is a
+:func:`load_classifier` reads ``manifest.json``, refuses a model that did not qualify (its
+early-release rate broke the cap) unless told otherwise, reads the model file into memory
+once, compares the SHA-256 of those bytes with the manifest *before* they are deserialised
+(``model.joblib`` is a pickle: loading a tampered one would run its code) and deserialises
+those same bytes -- never the file a second time, which could have been replaced in between.
+It checks the versions of the libraries that read the file, then loads it and checks the
+layout and window against the caller's. Every failure is a
 :class:`~gripnet.errors.ModelLoadError` that says what did not match.
+
+An export folder may be a symlink to a versioned folder (``gripnet export``'s layout): it is
+resolved once, so every file comes from the same version even while a new export is swapped in.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +27,8 @@ import numpy as np
 
 from gripnet.deploy.manifest import (
     CLASS_NAMES,
+    qualification,
     read_manifest,
-    sha256_file,
     version_problems,
 )
 from gripnet.errors import ModelLoadError
@@ -36,11 +45,22 @@ class DeployedClassifier:
     frame, not once per call).
     """
 
-    def __init__(self, folder: Path, manifest: dict[str, Any], fmt: str, impl: Any) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        manifest: dict[str, Any],
+        fmt: str,
+        impl: Any,
+        *,
+        warnings: Sequence[str] = (),
+    ) -> None:
         self.folder = folder
         self.manifest = manifest
         self.format = fmt
         self._impl = impl
+        self.qualified, self.qualified_reason = qualification(manifest)
+        # said in every controller decision: an unqualified model loaded on purpose
+        self.warnings = list(warnings)
         self.layout = SensorLayout.from_dict(manifest["layout"], source=f"{folder}/manifest.json")
         w = manifest["window"]
         self.k, self.stride, self.span = int(w["k"]), int(w["stride"]), int(w["span"])
@@ -116,6 +136,26 @@ def _check_layout(manifest: dict[str, Any], layout: SensorLayout, where: str) ->
         )
 
 
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _verified_bytes(file: Path, want: str, where: str) -> bytes:
+    """The file's bytes, read once, whose SHA-256 is ``want``."""
+    try:
+        data = file.read_bytes()
+    except OSError as exc:
+        raise ModelLoadError(f"{file}: cannot read ({exc.strerror}; listed in {where})") from None
+    digest = sha256_bytes(data)
+    if digest != want:
+        raise ModelLoadError(
+            f"{file}: SHA-256 {digest[:16]}... does not match the manifest's "
+            f"{str(want)[:16]}...; the file was changed after export and is not "
+            "loaded (a joblib file is a pickle and could run code)"
+        )
+    return data
+
+
 def load_classifier(
     path: str | os.PathLike[str],
     *,
@@ -123,17 +163,21 @@ def load_classifier(
     window: tuple[int, int] | None = None,
     format: str | None = None,
     allow_version_mismatch: bool = False,
+    allow_unqualified: bool = False,
 ) -> DeployedClassifier:
     """Verify and load the export in folder ``path`` (or the folder of a file in it).
 
     ``layout`` and ``window`` ``(k, stride)`` are the caller's: a mismatch is an error at load
     time, not a wrong answer later. ``format`` picks one of the manifest's files (default: its
     ``default_format``). A library version that may not read the file is an error, or a
-    warning with ``allow_version_mismatch=True``.
+    warning with ``allow_version_mismatch=True``. A model whose manifest says it did not
+    qualify (``qualified: false``) is an error, or, with ``allow_unqualified=True``, a warning
+    that the loaded model carries in :attr:`DeployedClassifier.warnings`.
     """
     folder = Path(path)
     if folder.is_file():
         folder = folder.parent
+    folder = Path(os.path.realpath(folder))  # one version, even if a swap happens meanwhile
     manifest = read_manifest(folder)
     where = str(folder / "manifest.json")
     fmt = format or manifest["default_format"]
@@ -141,17 +185,22 @@ def load_classifier(
         raise ModelLoadError(
             f"{where}: no {fmt!r} file in this export; it has {', '.join(manifest['files'])}"
         )
+    qualified, reason = qualification(manifest)
+    notes: list[str] = []
+    if not qualified:
+        if not allow_unqualified:
+            raise ModelLoadError(
+                f"{where}: the model did not qualify for deployment ({reason}); it is not "
+                "loaded. To run it anyway, for tests or a demonstration only, pass "
+                "--allow-unqualified (load_classifier(..., allow_unqualified=True))"
+            )
+        notes.append(f"unqualified model: {reason}")
+        warnings.warn(f"{folder}: {notes[-1]}", stacklevel=2)
     entry = manifest["files"][fmt]
     file = folder / entry["file"]
     if not file.is_file():
         raise ModelLoadError(f"{file}: missing (listed in {where})")
-    digest = sha256_file(file)
-    if digest != entry["sha256"]:
-        raise ModelLoadError(
-            f"{file}: SHA-256 {digest[:16]}... does not match the manifest's "
-            f"{str(entry['sha256'])[:16]}...; the file was changed after export and is not "
-            "loaded (a joblib file is a pickle and could run code)"
-        )
+    data = _verified_bytes(file, entry["sha256"], where)
     problems = version_problems(fmt, manifest["versions"])
     if problems:
         msg = f"{file}: library versions differ from the export's: " + "; ".join(problems)
@@ -170,18 +219,20 @@ def load_classifier(
         raise ModelLoadError(
             f"{where}: class_names {manifest['class_names']} are not {CLASS_NAMES}"
         )
+    # Deserialise the bytes that were hashed, not the file: it may have been replaced since.
+    buffer = io.BytesIO(data)
     if fmt == "joblib":
         import joblib
 
-        impl = joblib.load(file)
+        impl = joblib.load(buffer)
     elif fmt == "torchscript":
         import torch
 
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=".*torch.jit.*", category=DeprecationWarning)
-            impl = torch.jit.load(str(file), map_location="cpu").eval()
+            impl = torch.jit.load(buffer, map_location="cpu").eval()
     else:
         import torch
 
-        impl = torch.export.load(str(file)).module()
-    return DeployedClassifier(folder, manifest, fmt, impl)
+        impl = torch.export.load(buffer).module()
+    return DeployedClassifier(folder, manifest, fmt, impl, warnings=notes)

@@ -3,12 +3,14 @@
 The manifest is the only file read before the model file is verified: it names the model
 file(s) with their SHA-256, the sensor layout (shape, mask hash, units, fps), the window, the
 operating threshold, the class names, the data and split it came from, the metrics that chose
-it and the library versions that wrote it.
+it, whether it qualified (``qualified``, ``qualified_reason``: its test early-release rate met
+the cap) and the library versions that wrote it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import platform
 from collections.abc import Mapping
@@ -100,6 +102,42 @@ def version_problems(fmt: str, written: Mapping[str, str]) -> list[str]:
     return problems
 
 
+def judge_run(aggregate: Any, cap: Any, split: Any = None) -> tuple[bool, str]:
+    """Whether a run's test early-release rate at its capped threshold met ``cap``, and why.
+
+    The rate is the run's ``aggregate.capped.early_release_rate`` (the mean over its test
+    folds, each at the threshold chosen on its validation part): the number the report's
+    default winner rule reads.
+    """
+    where = f"unseen {split}" if split else "its test folds"
+    capped = aggregate.get("capped") if isinstance(aggregate, Mapping) else None
+    er = capped.get("early_release_rate") if isinstance(capped, Mapping) else None
+    if not isinstance(cap, int | float) or isinstance(cap, bool) or not math.isfinite(cap):
+        return False, "the run states no early-release cap (eval.max_early_release)"
+    if not isinstance(er, int | float) or isinstance(er, bool) or not math.isfinite(er):
+        return False, f"the run recorded no test early-release rate on {where}"
+    pct = f"{100 * er:.2f} % on {where}"
+    if er <= cap + 1e-12:
+        return True, f"test early release {pct} <= cap {100 * cap:g} %"
+    return False, f"test early release {pct} > cap {100 * cap:g} %"
+
+
+def qualification(manifest: Mapping[str, Any]) -> tuple[bool, str]:
+    """``(qualified, why)`` of an export: its manifest's, or, for a manifest written before
+    exports recorded it, what its selection says (a sweep's winner, or the run's metrics).
+    """
+    if "qualified" in manifest:
+        return bool(manifest["qualified"]), str(manifest.get("qualified_reason") or "")
+    selection = manifest.get("selection") or {}
+    if selection.get("winner"):
+        return True, "the winner of a reported sweep (recorded before exports said so)"
+    rule = manifest.get("threshold_rule") or {}
+    ok, why = judge_run(
+        selection.get("run_aggregate"), rule.get("max_early_release"), selection.get("split")
+    )
+    return ok, f"{why} (judged from the run's metrics in a manifest that predates the field)"
+
+
 def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
     """The checked manifest of export ``folder`` (errors name the file and the field)."""
     path = Path(folder) / MANIFEST_FILE
@@ -126,6 +164,10 @@ def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
     window = manifest["window"]
     if not isinstance(window, dict) or not {"k", "stride", "span"} <= set(window):
         raise ModelLoadError(f"{path}: field 'window' needs k, stride and span")
+    if "qualified" in manifest and not isinstance(manifest["qualified"], bool):
+        raise ModelLoadError(
+            f"{path}: field 'qualified' must be true or false, got {manifest['qualified']!r}"
+        )
     thr = manifest["threshold"]
     if not isinstance(thr, int | float) or thr != thr or thr < 0:
         raise ModelLoadError(f"{path}: field 'threshold' must be a number >= 0, got {thr!r}")

@@ -9,9 +9,11 @@
 3. Keep the model with the highest unseen-location accuracy at the capped operating point
    among those whose early-release rate stays under the cap; when none does, the one with the
    lowest early-release rate, and the report says so.
-4. Refit it on all the worker's recordings (``gripnet export``'s code) into ``models/vN`` and
-   only then point ``models/latest`` at it. A crash anywhere before that last step leaves
-   ``latest`` where it was.
+4. Refit it on all the worker's recordings (``gripnet export``'s code) into ``models/vN``,
+   its manifest saying whether it ``qualified``, and only then -- and only if it qualified --
+   point ``models/latest`` at it. A crash anywhere before that last step leaves ``latest``
+   where it was; so does a model that broke the cap (it stays in ``models/vN`` to look at,
+   and loads only with ``allow_unqualified``).
 """
 
 from __future__ import annotations
@@ -119,7 +121,10 @@ def train_worker(
     progress: Callable[[str], None] = print,
     candidates: Sequence[str] = AUTO_CANDIDATES,
 ) -> dict[str, Any]:
-    """Validate, choose, export ``models/vN`` and move ``latest``; returns the summary.
+    """Validate, choose, export ``models/vN`` and move ``latest`` if it qualified.
+
+    Returns the summary: ``qualified`` and ``latest`` (the version ``latest`` points at now:
+    the new one, or, when it did not qualify, the earlier one or ``None``).
 
     ``model="auto"`` compares ``candidates`` (default svm, random_forest, cnn).
     """
@@ -181,12 +186,21 @@ def train_worker(
         )
     progress(f"exporting {best['model']} as {version} ...")
     run_dir = runs / f"{best['model']}_location"
-    exported = export_model(run_dir, worker.models / version, trainer={"progress_bar": False})
+    live = bool(qualified)
+    exported = export_model(
+        run_dir,
+        worker.models / version,
+        trainer={"progress_bar": False},
+        versioned=False,
+        qualification=(live, why),
+    )
+    previous = worker.latest()
     summary = {
         "version": version,
         "model": best["model"],
         "why": why,
-        "qualified": bool(qualified),
+        "qualified": live,
+        "latest": version if live else previous,
         "cap": cfg_cap,
         "candidates": table,
         "splits": list(ready.splits),
@@ -196,7 +210,8 @@ def train_worker(
         "runs": {k: str(runs / k.replace("/", "_")) for k in results},
     }
     write_json_atomic(runs / "summary.json", summary)
-    worker.set_latest(version)
+    if live:  # a model that broke the cap never becomes the one the controller loads
+        worker.set_latest(version)
     return summary
 
 
