@@ -23,6 +23,7 @@ import os
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +101,8 @@ def main() -> None:
         help="also time this existing export (e.g. a paper-sized SVM); repeatable",
     )
     args = ap.parse_args()
+    # Latency does not depend on whether a model met the early-release cap: time them all.
+    warnings.filterwarnings("ignore", message=".*unqualified model", category=UserWarning)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
     from threadpoolctl import threadpool_limits
@@ -121,7 +124,7 @@ def main() -> None:
             run, args.out / f"model_{name}", trainer={"progress_bar": False, "num_threads": 1}
         )
     for extra in args.export:
-        model = load_classifier(extra)
+        model = load_classifier(extra, allow_unqualified=True)
         exports[f"{model.manifest['model']['name']}:{extra.name}"] = _Loaded(extra, model)
     index = DatasetIndex.from_folder(Path(exports["svm"].manifest["training_data"]["dataset"]))
     rows = []
@@ -134,7 +137,7 @@ def main() -> None:
             x = window_frames(index, 0, frames, span, 1)
             one = x[:1]
             if m["model"]["kind"] == "sklearn":
-                art = load_classifier(exp.folder)._impl
+                art = load_classifier(exp.folder, allow_unqualified=True)._impl
                 naive = [("sklearn predict_proba (naive)", art.predict_proba_reference)]
             elif exp.classifier is None:
                 naive = []  # an existing torch export: no in-memory module to compare with
@@ -147,7 +150,10 @@ def main() -> None:
 
                 naive = [("eager LightningModule (naive)", eager)]
             paths = naive + [
-                (f"exported {fmt}", load_classifier(exp.folder, format=fmt).predict_proba)
+                (
+                    f"exported {fmt}",
+                    load_classifier(exp.folder, format=fmt, allow_unqualified=True).predict_proba,
+                )
                 for fmt in m["files"]
             ]
             base = None
@@ -159,7 +165,7 @@ def main() -> None:
                 p50, p99 = np.percentile(lat, [50, 99])
                 base = base or p99
                 rows.append((name, label, p50, p99, fps, base / p99))
-            best = load_classifier(exp.folder)
+            best = load_classifier(exp.folder, allow_unqualified=True)
             ctl = ReleaseController(best, ControllerConfig(k_consecutive=2))
             stream = x[:, -1]
             t = [0.0]
