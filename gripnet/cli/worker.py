@@ -11,6 +11,7 @@ gripnet worker rollback ana v1
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -136,9 +137,17 @@ def _train(args: argparse.Namespace) -> int:
             f"too early (upper 95 % bound {100 * c['location_early_upper95']:.1f} %), "
             f"{100 * c['location_accuracy']:.1f} % of frames right"
         )
-    print(f"latest    {w.models / 'latest'} -> {s['version']}")
     for a in s["advice"]:
         print(f"advice    {a}")
+    if not s["qualified"]:
+        where = f"stays on {s['latest']}" if s["latest"] else "is not set: no model is live"
+        print(
+            f"gripnet worker train: {s['version']} did not qualify, so {w.models / 'latest'} "
+            f"{where}; record more demonstrations and train again",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"latest    {w.models / 'latest'} -> {s['version']}")
     return 0
 
 
