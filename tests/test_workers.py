@@ -17,14 +17,14 @@ FAST = ["--override", "data.time_subsample=10"]
 def pass_the_gate(monkeypatch, ok=True):
     """Every candidate qualifies (``ok``) or none does, whatever its numbers.
 
-    The tiny synthetic user's models break the 1 % cap on unseen locations (svm 6.3 %,
-    random forest 5.0 %, mlp 7.5 % with ``FAST``), and a model that breaks the cap never goes
-    live; tests of the registry's flow decide the verdict themselves.
+    The tiny synthetic user's few replayed handovers cannot show a 1 % cap is met either way,
+    and a model that breaks the cap never goes live; tests of the registry's flow decide the
+    verdict themselves.
     """
     import gripnet.workers.train as wt
 
     real = wt._score
-    monkeypatch.setattr(wt, "_score", lambda metrics, cap: (ok, *real(metrics, cap)[1:]))
+    monkeypatch.setattr(wt, "_score", lambda metrics, cap: real(metrics, cap) | {"qualifies": ok})
 
 
 @pytest.fixture(scope="module")
@@ -208,7 +208,7 @@ def test_a_model_that_did_not_qualify_never_becomes_latest(demos, tmp_path, caps
     manifest = json.loads((w.models / "v2" / "manifest.json").read_text())
     assert (
         manifest["qualified"] is False
-        and "no model kept early releases" in (manifest["qualified_reason"])
+        and "no model kept its replayed handovers" in (manifest["qualified_reason"])
     )
     with pytest.raises(ModelLoadError, match="did not qualify"):
         load_classifier(w.models / "v2")
