@@ -206,3 +206,29 @@ def test_hold_only_and_multi_cycle_recordings_do_not_crash_a_run(labelled_datase
     assert ev["n"] + ev["excluded"] > 0 and ev["excluded"] >= 1
     timing = (tmp_path / "run" / "release_timing.json").read_text()
     assert rows[1].id not in timing
+
+
+def test_a_winner_that_never_releases_is_flagged_as_not_yet_useful():
+    from dataclasses import replace
+
+    from tests.test_report import _row
+
+    base = _row("holder", acc_c=0.5, er_c=0.0)
+    row = replace(
+        base,
+        events_n=40,
+        events_early=0,
+        events_early_rate=0.0,
+        events_early_upper95=upper_bound(0, 40),
+        events_success_rate=0.05,
+        events_no_release_rate=0.95,
+        events_late_rate=0.0,
+    )
+    w = choose_winner([row], rule="events", split="location", cap=0.01, synthetic=True)
+    assert w["winner"]["label"] == "holder"
+    assert (
+        "not yet useful" in w["winner"]["warning"] and "no release 95.0 %" in w["winner"]["warning"]
+    )
+    good = replace(row, events_success_rate=0.9, events_no_release_rate=0.1)
+    w2 = choose_winner([good], rule="events", split="location", cap=0.01, synthetic=True)
+    assert "warning" not in w2["winner"]

@@ -100,6 +100,8 @@ def run(args: argparse.Namespace) -> int:
             f"winner ({res.winner['rule_name']} rule, split {res.winner['split']}, cap "
             f"{res.winner['cap']}): {win['label']} -> {win['run_dir']}"
         )
+        if win.get("warning"):
+            print(f"warning: {win['warning']}")
     else:
         print(f"no winner: {res.winner.get('reason')}")
     print(f"wrote {res.out / 'report.html'} ({len(res.files)} files in {res.out})")

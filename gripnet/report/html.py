@@ -138,6 +138,8 @@ def _winner(w: dict[str, Any], winner_file: str) -> str:
             f"<code>{_e(win['run_dir'])}</code> (split hash "
             f"<code>{_e(str(win['split_hash'])[:12])}</code>).</div>"
         )
+        if win.get("warning"):
+            out.append(f'<p class="warn">{_e(win["warning"])}</p>')
         if win.get("export_note"):
             out.append(f'<p class="warn">{_e(win["export_note"])}</p>')
     elif win:
