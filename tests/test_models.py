@@ -182,7 +182,7 @@ def test_ensemble_rejects_bad_members():
 
 def test_every_model_has_a_config_that_builds():
     assert {p.stem for p in CONF.glob("*.yaml")} == set(MODEL_NAMES)
-    lay = LAYOUTS["glove_32x32"]
+    lay = LAYOUTS["tekscan_46x52"]  # has the region map that minirocket pools by
     for name in MODEL_NAMES:
         spec = _spec(name)
         assert spec.kind == MODEL_KIND[name]
@@ -194,7 +194,9 @@ def test_every_model_has_a_config_that_builds():
             assert np.array_equal(model.mask.numpy(), lay.mask)
         else:
             assert hasattr(model, "fit") and hasattr(model, "predict_proba")
-            assert spec.k == 1 and spec.optim == {}
+            assert spec.optim == {}
+            # per-frame models; the pooled ones (tests/test_pooled_models.py) read a window
+            assert spec.k == 1 or name in ("pressure_sum", "hgb", "minirocket")
     assert _spec("gru").k > 1 and _spec("tcn").k > 1 and _spec("cnn").k == 1
 
 

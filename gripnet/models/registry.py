@@ -19,12 +19,26 @@ from typing import Any
 
 from gripnet.sensors import SensorLayout
 
-MODEL_NAMES = ("svm", "random_forest", "mlp", "ensemble", "cnn", "gru", "tcn")
+MODEL_NAMES = (
+    "svm",
+    "random_forest",
+    "mlp",
+    "ensemble",
+    "pressure_sum",
+    "hgb",
+    "minirocket",
+    "cnn",
+    "gru",
+    "tcn",
+)
 MODEL_KIND = {
     "svm": "sklearn",
     "random_forest": "sklearn",
     "mlp": "sklearn",
     "ensemble": "sklearn",
+    "pressure_sum": "sklearn",
+    "hgb": "sklearn",
+    "minirocket": "sklearn",
     "cnn": "torch",
     "gru": "torch",
     "tcn": "torch",
@@ -135,13 +149,21 @@ def _target(name: str) -> tuple[Callable[..., Any], set[str]]:
     elif name == "ensemble":
         fn = skm.make_ensemble
         accepted = set(inspect.signature(skm.make_ensemble).parameters)
+    elif name in ("pressure_sum", "minirocket"):
+        fn = skm.make_pressure_sum if name == "pressure_sum" else skm.make_minirocket
+        accepted = set(inspect.signature(fn).parameters)
+    elif name == "hgb":
+        from sklearn.ensemble import HistGradientBoostingClassifier
+
+        fn = skm.make_hgb
+        accepted = set(skm.POOL_PARAMS) | set(HistGradientBoostingClassifier().get_params())
     else:
         from gripnet.models import nets
 
         fn = {"cnn": nets.FrameCNN, "gru": nets.WindowGRU, "tcn": nets.WindowTCN}[name]
         accepted = set(inspect.signature(fn).parameters)
     # Set by build_model from the layout, the window and the seed, never from params.
-    return fn, accepted - {"random_state", "in_shape", "mask", "k"}
+    return fn, accepted - {"random_state", "in_shape", "mask", "k", "layout", "hp"}
 
 
 def _check_params(name: str, params: Mapping[str, Any]) -> None:
@@ -150,6 +172,7 @@ def _check_params(name: str, params: Mapping[str, Any]) -> None:
     if bad:
         hint = " (set the run's seed instead)" if "random_state" in bad else ""
         hint += " (set window.k instead)" if "k" in bad else ""
+        hint += " (the data's layout is used)" if "layout" in bad else ""
         raise ValueError(
             f"model {name!r}: unknown hyperparameters {sorted(bad)}{hint}; "
             f"accepted: {', '.join(sorted(accepted))}"
@@ -171,7 +194,8 @@ def build_model(
     """An unfitted sklearn estimator or a freshly initialised torch net for ``name``.
 
     sklearn models get ``random_state=seed`` and expect :func:`sensel_features` input
-    (``k * n_sensels`` features). Torch nets get the layout's grid shape and mask and the
+    (``k * n_sensels`` features); those that pool the sensels (``pressure_sum``, ``hgb``,
+    ``minirocket``) also get the ``layout`` and the window length ``k``. Torch nets get the layout's grid shape and mask and the
     window length ``k``; their weights are initialised under ``torch.manual_seed(seed)``
     inside a forked RNG, so the same seed gives the same initial weights whatever else has
     drawn random numbers, and the global RNG is left untouched.
@@ -181,6 +205,8 @@ def build_model(
     _check_params(name, params)
     fn, _ = _target(name)
     if MODEL_KIND[name] == "sklearn":
+        if "layout" in inspect.signature(fn).parameters:
+            return fn(random_state=seed, layout=layout, k=int(k), **params)
         return fn(random_state=seed, **params)
     import torch
 

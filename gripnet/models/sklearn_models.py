@@ -1,4 +1,5 @@
-"""scikit-learn models: the paper's normalised SVM and its other candidates (Section 3.2.4).
+"""scikit-learn models: the paper's normalised SVM, its other candidates (Section 3.2.4) and
+models on pooled pressure (``pressure_sum``, ``hgb``, ``minirocket``).
 
 The paper compared random forest, SVM, a neural network and ensembles on flattened haptic maps
 and kept "normalization preprocessing and SVM". Every model here is a plain scikit-learn
@@ -8,6 +9,10 @@ paper's guess-ratio experiment) and joblib export work on all of them unchanged.
 
 Features are the real sensels of a :class:`~gripnet.sensors.SensorLayout` in its
 ``sensel_index`` order (see :func:`sensel_features`); masked cells never reach a model.
+The pooled-pressure models are pipelines whose first step,
+:class:`~gripnet.models.features.PressureFeatures`, turns those sensel windows into pooled
+channels: their factories take the ``layout`` and the window's ``k`` from
+:func:`~gripnet.models.registry.build_model`.
 This module imports neither torch nor lightning, so sklearn-only runs start fast.
 """
 
@@ -19,7 +24,12 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.calibration import CalibratedClassifierCV
-from sklearn.ensemble import RandomForestClassifier, StackingClassifier, VotingClassifier
+from sklearn.ensemble import (
+    HistGradientBoostingClassifier,
+    RandomForestClassifier,
+    StackingClassifier,
+    VotingClassifier,
+)
 from sklearn.linear_model import LogisticRegression
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
@@ -308,4 +318,163 @@ def make_ensemble(
         final_estimator=LogisticRegression(C=final_C, random_state=random_state),
         cv=cv,
         stack_method="predict_proba",
+    )
+
+
+# -- models on pooled pressure -----------------------------------------------------------------
+
+
+def _need_layout(name: str, layout: SensorLayout | None) -> SensorLayout:
+    if not isinstance(layout, SensorLayout):
+        raise ValueError(f"{name} pools the sensels of a layout: pass layout=SensorLayout")
+    return layout
+
+
+def make_pressure_sum(
+    random_state: int | None = None,
+    *,
+    layout: SensorLayout | None = None,
+    k: int = 2,
+    rate: bool = True,
+    C: float = 1.0,
+    class_weight: dict | str | None = None,
+) -> Pipeline:
+    """The floor any learnt model must beat: total force and its rate -> logistic regression.
+
+    Features: the sum of the newest frame's real sensels (layout units) and, with ``rate``,
+    its change since the window's oldest frame (``(k-1) * stride`` frames earlier; k must be
+    >= 2 then). Standardised, then a logistic regression: the boundary is a line in (force,
+    rate), a 1-D force threshold with ``rate=False``. Nothing about where on the hand the
+    force sits reaches it.
+    """
+    from gripnet.models.features import PressureFeatures
+
+    layout = _need_layout("pressure_sum", layout)
+    if rate and int(k) < 2:
+        raise ValueError(
+            "pressure_sum: rate=true needs a window of k >= 2 frames (the rate is the change "
+            "over the window); set window.k or rate=false"
+        )
+    features = PressureFeatures(
+        layout=layout, k=int(k), pool="total", frames="last", lags=(int(k) - 1,) if rate else ()
+    )
+    return Pipeline(
+        [
+            ("features", features),
+            ("scaler", StandardScaler()),
+            ("clf", LogisticRegression(C=C, class_weight=class_weight, random_state=random_state)),
+        ]
+    )
+
+
+# Pooling settings the hgb and minirocket configs may set (the rest go to the classifier).
+POOL_PARAMS = ("pool", "grid", "lags", "stability", "frames")
+
+
+def make_hgb(
+    random_state: int | None = None,
+    *,
+    layout: SensorLayout | None = None,
+    k: int = 6,
+    pool: str = "grid",
+    grid: Sequence[int] = (4, 4),
+    lags: Sequence[int] = (1, 5),
+    stability: bool = False,
+    frames: str = "last",
+    **hp: Any,
+) -> Pipeline:
+    """Pooled maps and their causal differences -> ``HistGradientBoostingClassifier``.
+
+    Default features: the newest frame pooled to a 4 x 4 grid of blocks (sums of real
+    sensels) plus its differences to the frames 1 and 5 window steps earlier (with the shipped
+    window k=6, stride=1: t-1 and t-5). ``hp`` go to the classifier; defaults: 200 boosting
+    rounds of at most 15 leaves, ``min_samples_leaf=40`` (neighbouring 100 Hz frames are
+    near duplicates), ``l2_regularization=1.0`` and no early stopping (its validation part
+    would be random frames of the training recordings, which leak through time).
+    """
+    from gripnet.models.features import PressureFeatures, pool_channels
+
+    layout = _need_layout("hgb", layout)
+    pool_channels(layout, pool, _tuple_sizes(grid))  # a bad pool fails here, not at fit
+    params: dict[str, Any] = {
+        "max_iter": 200,
+        "learning_rate": 0.1,
+        "max_leaf_nodes": 15,
+        "min_samples_leaf": 40,
+        "l2_regularization": 1.0,
+        "early_stopping": False,
+    }
+    params.update(hp)
+    features = PressureFeatures(
+        layout=layout,
+        k=int(k),
+        pool=pool,
+        grid=tuple(_tuple_sizes(grid)),
+        frames=frames,
+        lags=tuple(int(v) for v in lags),
+        stability=bool(stability),
+    )
+    return Pipeline(
+        [
+            ("features", features),
+            ("clf", HistGradientBoostingClassifier(random_state=random_state, **params)),
+        ]
+    )
+
+
+def make_minirocket(
+    random_state: int | None = None,
+    *,
+    layout: SensorLayout | None = None,
+    k: int = 10,
+    pool: str = "regions",
+    grid: Sequence[int] = (4, 4),
+    n_features: int = 2016,
+    max_dilations_per_kernel: int = 32,
+    C: float = 0.1,
+    max_iter: int = 1000,
+    class_weight: dict | str | None = None,
+) -> Pipeline:
+    """Per-channel pressure series of the window -> MiniRocket -> logistic regression.
+
+    The window's ``k`` frames (k >= 9) are pooled (``pool``: region sums by default, or a
+    grid of blocks) into ``C`` series of ``k`` points; :class:`~gripnet.models.minirocket.
+    MiniRocket` turns them into ``n_features`` PPV features; a standardised L2 logistic
+    regression (``C``) gives P(release). A logistic regression rather than the reference's
+    ridge classifier because the threshold against early release needs probabilities.
+    """
+    from gripnet.models.features import PressureFeatures, pool_channels
+    from gripnet.models.minirocket import MiniRocket
+
+    layout = _need_layout("minirocket", layout)
+    pool_channels(layout, pool, _tuple_sizes(grid))  # a bad pool fails here, not at fit
+    features = PressureFeatures(
+        layout=layout, k=int(k), pool=pool, grid=tuple(_tuple_sizes(grid)), frames="all"
+    )
+    rocket = MiniRocket(
+        n_timepoints=int(k),
+        n_features=int(n_features),
+        max_dilations_per_kernel=int(max_dilations_per_kernel),
+        random_state=random_state,
+    )
+    if int(k) < 9:
+        raise ValueError(
+            f"minirocket needs windows of at least 9 frames (MiniRocket's kernels are 9 long); "
+            f"window.k is {k}"
+        )
+    return Pipeline(
+        [
+            ("features", features),
+            ("rocket", rocket),
+            ("scaler", StandardScaler()),
+            (
+                "clf",
+                LogisticRegression(
+                    C=C,
+                    max_iter=int(max_iter),
+                    class_weight=class_weight,
+                    random_state=random_state,
+                ),
+            ),
+        ]
     )

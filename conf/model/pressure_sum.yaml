@@ -1,0 +1,11 @@
+# The floor any learnt model must beat: total force (sum of the real sensels, layout units) and
+# its rate (change over the window) -> standardised logistic regression.
+name: pressure_sum
+kind: sklearn
+window:
+  k: 2          # the newest frame and the one stride frames earlier
+  stride: 25    # rate over 0.25 s at 100 Hz
+params:
+  rate: true                # false: a 1-D threshold on the total force
+  C: 1.0
+  class_weight: null        # null | balanced | {0: w0, 1: w1}

@@ -1,0 +1,205 @@
+"""Pooled pressure features of a causal window: one transformer, shared by the models that use it.
+
+:class:`PressureFeatures` turns the sensel features of a window (``[N, k * n_sensels]``,
+oldest frame first, see :func:`~gripnet.models.sklearn_models.sensel_features`) into a few
+pooled pressure channels per frame and their causal changes. It is the first step of the
+fitted pipelines of ``pressure_sum``, ``hgb`` and ``minirocket``, so training, evaluation,
+``gripnet export`` and the controller compute it identically: the exported ``model.joblib``
+holds it with the rest of the estimator.
+
+Why pooling: a grip at another location of the object, or by a hand that sits a little
+differently in the glove, moves the pressure across neighbouring sensels, while the force a
+region carries, and how it changes as the grip builds up, moves much less. Sums over groups
+of real sensels keep the second and forget the first.
+
+Channels (``pool``), each the sum of a frame's pressures over a group of real sensels, in
+layout units:
+
+* ``total`` -- one channel, the whole hand (the total force);
+* ``regions`` -- one per region of the layout's region map (a real sensel outside every
+  region goes to an extra ``other`` channel);
+* ``grid`` -- the export grid cut into ``grid[0] x grid[1]`` blocks (edges at
+  ``floor(i * rows / grid[0])``, so the blocks tile the grid and every sensel is counted
+  once); blocks without a real sensel are dropped.
+
+Columns of the output, in this order:
+
+* ``frames="all"``: every window frame's channels (``k * C``, oldest frame first, the layout
+  :class:`~gripnet.models.minirocket.MiniRocket` expects); ``"last"``: the newest frame's
+  (``C``); ``"none"``: no levels;
+* per lag ``L`` of ``lags``: newest frame minus the frame ``L`` window steps earlier (``C``
+  each; a lag of ``L`` steps is ``L * stride`` frames);
+* ``stability=True``: each channel's standard deviation over the window (``C``).
+
+Every column is a function of the window's frames only, so it is as causal as the window.
+Sums run in float64 with ``np.add.reduceat`` (sequential within a row), so a row's features
+do not depend on the batch it is computed in: the controller's batch of one gives the
+evaluation's numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from gripnet.sensors import SensorLayout
+
+POOLS = ("total", "regions", "grid")
+FRAME_MODES = ("all", "last", "none")
+
+
+def _block_edges(n: int, parts: int) -> list[tuple[int, int]]:
+    """Block ``i`` of ``parts`` covers ``[floor(i n / parts), floor((i + 1) n / parts))``."""
+    return [((i * n) // parts, ((i + 1) * n) // parts) for i in range(parts)]
+
+
+def pool_channels(
+    layout: SensorLayout, pool: str = "total", grid: Sequence[int] = (4, 4)
+) -> dict[str, np.ndarray]:
+    """Channel name -> positions in the layout's ``sensel_index`` order (the sklearn columns)."""
+    if pool not in POOLS:
+        raise ValueError(f"unknown pool {pool!r}; expected one of {', '.join(POOLS)}")
+    n = layout.n_sensels
+    if pool == "total":
+        return {"total": np.arange(n)}
+    # position of each grid cell in the sensel order (-1: masked)
+    pos = np.full(layout.mask.size, -1, dtype=np.int64)
+    pos[layout.sensel_index] = np.arange(n)
+    out: dict[str, np.ndarray] = {}
+    if pool == "regions":
+        if not layout.regions:
+            raise ValueError(
+                f"layout {layout.name!r} has no region map: pool='regions' needs one "
+                "(use pool='grid' or pool='total')"
+            )
+        covered = np.zeros(n, dtype=bool)
+        for name, cells in layout.regions.items():
+            p = np.sort(pos[np.asarray(cells, dtype=np.int64)])
+            if p.size:
+                out[name] = p
+                covered[p] = True
+        if not covered.all():
+            out["other"] = np.flatnonzero(~covered)
+        return out
+    g = [int(v) for v in (grid if isinstance(grid, Sequence) else (grid, grid))]
+    if len(g) == 1:
+        g = g * 2
+    if len(g) != 2 or min(g) < 1:
+        raise ValueError(f"grid must be one or two integers >= 1, got {list(grid)}")
+    rows, cols = layout.shape
+    cells = pos.reshape(rows, cols)
+    for i, (r0, r1) in enumerate(_block_edges(rows, min(g[0], rows))):
+        for j, (c0, c1) in enumerate(_block_edges(cols, min(g[1], cols))):
+            p = cells[r0:r1, c0:c1].ravel()
+            p = np.sort(p[p >= 0])
+            if p.size:
+                out[f"grid_r{i}c{j}"] = p
+    return out
+
+
+class PressureFeatures(TransformerMixin, BaseEstimator):
+    """Window sensel features ``[N, k * n_sensels]`` -> pooled channels and their changes.
+
+    ``layout`` and ``k`` (the window's frames) are set by the model factory from the data's
+    layout and ``window.k``; the rest are the model's hyperparameters (see the module text).
+    Fitting learns nothing from the data: it checks the settings and fixes the channels
+    (``channel_names_``) so the output columns (``get_feature_names_out``) are known.
+    """
+
+    def __init__(
+        self,
+        layout: SensorLayout | None = None,
+        k: int = 1,
+        pool: str = "total",
+        grid: Sequence[int] = (4, 4),
+        frames: str = "last",
+        lags: Sequence[int] = (),
+        stability: bool = False,
+    ) -> None:
+        self.layout = layout
+        self.k = k
+        self.pool = pool
+        self.grid = grid
+        self.frames = frames
+        self.lags = lags
+        self.stability = stability
+
+    def fit(self, X: Any, y: Any = None) -> PressureFeatures:
+        if not isinstance(self.layout, SensorLayout):
+            raise ValueError("PressureFeatures needs the data's SensorLayout (layout=...)")
+        k = int(self.k)
+        if k < 1:
+            raise ValueError(f"PressureFeatures: k must be >= 1, got {self.k!r}")
+        if self.frames not in FRAME_MODES:
+            raise ValueError(
+                f"unknown frames {self.frames!r}; expected one of {', '.join(FRAME_MODES)}"
+            )
+        lags = [int(v) for v in self.lags]
+        bad = [v for v in lags if not 1 <= v <= k - 1]
+        if bad:
+            raise ValueError(
+                f"lags {bad} do not fit a window of k={k} frames: a lag counts window steps "
+                f"back from the newest frame, 1 .. k-1 = {k - 1} (raise window.k)"
+            )
+        if self.frames == "none" and not lags and not self.stability:
+            raise ValueError("PressureFeatures with frames='none' needs lags or stability")
+        X = validate_data(self, X, reset=True)
+        want = k * self.layout.n_sensels
+        if X.shape[1] != want:
+            raise ValueError(
+                f"expected {want} columns (k={k} frames x {self.layout.n_sensels} sensels of "
+                f"layout {self.layout.name!r}), got {X.shape[1]}"
+            )
+        channels = pool_channels(self.layout, self.pool, self.grid)
+        self.channel_names_ = list(channels)
+        self.n_channels_ = len(channels)
+        self.lags_ = lags
+        order = np.concatenate(list(channels.values()))
+        sizes = np.array([c.size for c in channels.values()])
+        self.gather_ = order
+        self.starts_ = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        return self
+
+    def pooled(self, X: Any) -> np.ndarray:
+        """The window's channels, ``[N, k, C]`` float64 (oldest frame first)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        n, k = X.shape[0], int(self.k)
+        frames = np.asarray(X, dtype=np.float64).reshape(n, k, -1)
+        if n == 0:
+            return np.zeros((0, k, self.n_channels_))
+        return np.add.reduceat(frames[:, :, self.gather_], self.starts_, axis=2)
+
+    def transform(self, X: Any) -> np.ndarray:
+        """``[N, n_features_out]`` float64 features (columns as in the module text)."""
+        z = self.pooled(X)
+        n = z.shape[0]
+        parts = []
+        if self.frames == "all":
+            parts.append(z.reshape(n, -1))
+        elif self.frames == "last":
+            parts.append(z[:, -1])
+        for lag in self.lags_:
+            parts.append(z[:, -1] - z[:, -1 - lag])
+        if self.stability:
+            parts.append(z.std(axis=1))
+        return np.concatenate(parts, axis=1)
+
+    def get_feature_names_out(self, input_features: Any = None) -> np.ndarray:
+        check_is_fitted(self)
+        names = self.channel_names_
+        k = int(self.k)
+        out: list[str] = []
+        if self.frames == "all":
+            out += [f"{c}@t-{k - 1 - j}" for j in range(k) for c in names]
+        elif self.frames == "last":
+            out += list(names)
+        for lag in self.lags_:
+            out += [f"d{lag}_{c}" for c in names]
+        if self.stability:
+            out += [f"std_{c}" for c in names]
+        return np.asarray(out, dtype=object)
