@@ -195,6 +195,20 @@ def test_pooled_models_learn_and_are_deterministic_per_seed(name):
     np.testing.assert_array_equal(p1, p2)
 
 
+def test_hgb_numbers_do_not_depend_on_its_thread_limit():
+    lay = tekscan_4256e_52x46()
+    x, y = _toy(lay, 6)
+    X = sensel_features(x, lay)
+    p = [
+        build_model("hgb", {"max_iter": 20, "n_threads": n}, layout=lay, seed=0, k=6)
+        .fit(X, y)
+        .predict_proba(X)
+        for n in (1, 2, None)
+    ]
+    np.testing.assert_array_equal(p[0], p[1])
+    np.testing.assert_array_equal(p[0], p[2])
+
+
 def test_pooled_model_configs_and_typos():
     lay = tekscan_4256e_52x46()
     for name in POOLED:

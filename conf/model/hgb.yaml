@@ -17,3 +17,4 @@ params:
   min_samples_leaf: 40      # neighbouring 100 Hz frames are near duplicates
   l2_regularization: 1.0
   early_stopping: false     # its random validation frames would leak through time
+  n_threads: 1              # OpenMP threads (results do not depend on it); null: all cores

@@ -156,7 +156,7 @@ def _target(name: str) -> tuple[Callable[..., Any], set[str]]:
         from sklearn.ensemble import HistGradientBoostingClassifier
 
         fn = skm.make_hgb
-        accepted = set(skm.POOL_PARAMS) | set(HistGradientBoostingClassifier().get_params())
+        accepted = set(skm.HGB_OWN_PARAMS) | set(HistGradientBoostingClassifier().get_params())
     else:
         from gripnet.models import nets
 

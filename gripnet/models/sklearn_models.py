@@ -367,8 +367,58 @@ def make_pressure_sum(
     )
 
 
-# Pooling settings the hgb and minirocket configs may set (the rest go to the classifier).
-POOL_PARAMS = ("pool", "grid", "lags", "stability", "frames")
+# hgb's own settings (pooling, threads); its other params go to the boosting classifier.
+HGB_OWN_PARAMS = ("pool", "grid", "lags", "stability", "frames", "n_threads")
+
+_THREADPOOLS: Any = None
+
+
+def _threadpools() -> Any:
+    """One cached ``ThreadpoolController``: building one scans the loaded libraries (~3 ms),
+    far too slow to do per controller decision; limiting through a cached one costs ~20 us."""
+    global _THREADPOOLS
+    if _THREADPOOLS is None:
+        from threadpoolctl import ThreadpoolController
+
+        _THREADPOOLS = ThreadpoolController()
+    return _THREADPOOLS
+
+
+class OpenMPThreads(ClassifierMixin, BaseEstimator):
+    """Fit and predict ``estimator`` with OpenMP limited to ``n_threads`` threads.
+
+    scikit-learn's histogram gradient boosting has no ``n_jobs``: it takes every core through
+    OpenMP. On shared or busy cores that is several times slower than one thread (a fit of
+    200 rounds on 4000 windows: 0.8 s with 1 thread, 3.6 s with 2 contended ones; a batch-1
+    prediction 1.3 ms against 22 ms), and a Hydra sweep running jobs in parallel
+    oversubscribes them. The numbers do not depend on the thread count. ``None`` leaves
+    OpenMP alone.
+    """
+
+    def __init__(self, estimator: Any = None, n_threads: int | None = 1) -> None:
+        self.estimator = estimator
+        self.n_threads = n_threads
+
+    def _limit(self) -> Any:
+        import contextlib
+
+        if self.n_threads is None:
+            return contextlib.nullcontext()
+        return _threadpools().limit(limits=int(self.n_threads), user_api="openmp")
+
+    def fit(self, X: Any, y: Any) -> OpenMPThreads:
+        with self._limit():
+            self.estimator_ = clone(self.estimator).fit(X, y)
+        self.classes_ = self.estimator_.classes_
+        return self
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        check_is_fitted(self)
+        with self._limit():
+            return self.estimator_.predict_proba(X)
+
+    def predict(self, X: Any) -> np.ndarray:
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
 
 def make_hgb(
@@ -381,6 +431,7 @@ def make_hgb(
     lags: Sequence[int] = (1, 5),
     stability: bool = False,
     frames: str = "last",
+    n_threads: int | None = 1,
     **hp: Any,
 ) -> Pipeline:
     """Pooled maps and their causal differences -> ``HistGradientBoostingClassifier``.
@@ -391,6 +442,8 @@ def make_hgb(
     rounds of at most 15 leaves, ``min_samples_leaf=40`` (neighbouring 100 Hz frames are
     near duplicates), ``l2_regularization=1.0`` and no early stopping (its validation part
     would be random frames of the training recordings, which leak through time).
+    ``n_threads`` bounds its OpenMP threads (:class:`OpenMPThreads`; results do not depend
+    on it).
     """
     from gripnet.models.features import PressureFeatures, pool_channels
 
@@ -417,7 +470,13 @@ def make_hgb(
     return Pipeline(
         [
             ("features", features),
-            ("clf", HistGradientBoostingClassifier(random_state=random_state, **params)),
+            (
+                "clf",
+                OpenMPThreads(
+                    HistGradientBoostingClassifier(random_state=random_state, **params),
+                    n_threads=n_threads,
+                ),
+            ),
         ]
     )
 
