@@ -32,7 +32,11 @@ POOLED = ("pressure_sum", "hgb", "minirocket")
 TRAINER = {"accelerator": "cpu", "devices": 1, "deterministic": True, "num_threads": 1}
 # Windows that fit the fixture's 20 Hz, 3-4 s recordings; params that keep the fits quick.
 WINDOWS = {"pressure_sum": (2, 5), "hgb": (6, 1), "minirocket": (10, 2)}
-QUICK = {"pressure_sum": {}, "hgb": {"max_iter": 20}, "minirocket": {"n_features": 252}}
+QUICK = {
+    "pressure_sum": {},
+    "hgb": {"max_iter": 20, "lags": [1, 5]},
+    "minirocket": {"n_features": 252},
+}
 
 
 def region_layout(fps: float = 20.0):
@@ -200,7 +204,9 @@ def test_hgb_numbers_do_not_depend_on_its_thread_limit():
     x, y = _toy(lay, 6)
     X = sensel_features(x, lay)
     p = [
-        build_model("hgb", {"max_iter": 20, "n_threads": n}, layout=lay, seed=0, k=6)
+        build_model(
+            "hgb", {"max_iter": 20, "lags": [1, 5], "n_threads": n}, layout=lay, seed=0, k=6
+        )
         .fit(X, y)
         .predict_proba(X)
         for n in (1, 2, None)
@@ -216,7 +222,7 @@ def test_pooled_model_configs_and_typos():
         assert spec.kind == "sklearn" and spec.k >= 2
     assert _spec("minirocket", quick=False).k >= 9
     hgb = _spec("hgb", quick=False)
-    assert (hgb.k - 1) * hgb.stride >= max(hgb.params["lags"]) * hgb.stride == 5  # t-5 fits
+    assert hgb.k - 1 >= max(hgb.params["lags"])  # the oldest lag fits the window
     with pytest.raises(
         ValueError, match=r"'hgb': unknown hyperparameters \['max_iters'\].*max_iter"
     ):

@@ -1,15 +1,17 @@
 # Gradient boosting (HistGradientBoostingClassifier) on the newest frame pooled to a grid of
-# blocks plus its causal 1- and 5-frame differences.
+# blocks plus its causal differences to 1, 5, 10 and 20 window steps earlier. With
+# window.stride=1 (and k=6, lags [1, 5]) they are 1- and 5-frame differences; on 100 Hz data
+# differences over 0.1-2 s validated better (README, "Comparing models").
 name: hgb
 kind: sklearn
 window:
-  k: 6          # frames t-5 .. t: the differences need t-1 and t-5
-  stride: 1
+  k: 21         # frames t-200, t-190, ..., t: 2 s of history at 100 Hz
+  stride: 10
 params:
   pool: grid                # grid (blocks of the export grid) | regions (the layout's region map) | total
-  grid: [4, 4]              # blocks per side for pool=grid (adaptive-pooling edges)
+  grid: [4, 4]              # blocks per side for pool=grid (they tile the grid)
   frames: last              # pooled levels of the newest frame (all: every window frame; none)
-  lags: [1, 5]              # newest minus the frame this many window steps earlier
+  lags: [1, 5, 10, 20]      # newest minus the frame this many window steps (x stride frames) earlier
   stability: false          # add each channel's std over the window
   max_iter: 200
   learning_rate: 0.1

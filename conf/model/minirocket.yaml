@@ -2,13 +2,13 @@
 name: minirocket
 kind: sklearn
 window:
-  k: 10         # MiniRocket needs >= 9 points per series
-  stride: 10    # 10 frames 0.1 s apart: 0.9 s of history at 100 Hz
+  k: 20         # MiniRocket needs >= 9 points per series
+  stride: 10    # 20 frames 0.1 s apart: 1.9 s of history at 100 Hz
 params:
   pool: regions             # regions (one series per region sum) | grid | total
   grid: [4, 4]              # pool=grid only
   n_features: 2016          # MiniRocket features (a multiple of its 84 kernels)
   max_dilations_per_kernel: 32
-  C: 0.1                    # L2 logistic regression on the standardised features
+  C: 0.01                   # L2 logistic regression on the standardised features
   max_iter: 1000
   class_weight: null

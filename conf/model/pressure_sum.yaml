@@ -4,7 +4,7 @@ name: pressure_sum
 kind: sklearn
 window:
   k: 2          # the newest frame and the one stride frames earlier
-  stride: 25    # rate over 0.25 s at 100 Hz
+  stride: 100   # rate over 1 s at 100 Hz (chosen on inner validation, see README)
 params:
   rate: true                # false: a 1-D threshold on the total force
   C: 1.0

@@ -425,10 +425,10 @@ def make_hgb(
     random_state: int | None = None,
     *,
     layout: SensorLayout | None = None,
-    k: int = 6,
+    k: int = 21,
     pool: str = "grid",
     grid: Sequence[int] = (4, 4),
-    lags: Sequence[int] = (1, 5),
+    lags: Sequence[int] = (1, 5, 10, 20),
     stability: bool = False,
     frames: str = "last",
     n_threads: int | None = 1,
@@ -437,8 +437,9 @@ def make_hgb(
     """Pooled maps and their causal differences -> ``HistGradientBoostingClassifier``.
 
     Default features: the newest frame pooled to a 4 x 4 grid of blocks (sums of real
-    sensels) plus its differences to the frames 1 and 5 window steps earlier (with the shipped
-    window k=6, stride=1: t-1 and t-5). ``hp`` go to the classifier; defaults: 200 boosting
+    sensels) plus its differences to the frames 1, 5, 10 and 20 window steps earlier (the
+    shipped window k=21, stride=10: 0.1 to 2 s at 100 Hz; with stride=1, k=6 and lags
+    (1, 5), the 1- and 5-frame differences). ``hp`` go to the classifier; defaults: 200 boosting
     rounds of at most 15 leaves, ``min_samples_leaf=40`` (neighbouring 100 Hz frames are
     near duplicates), ``l2_regularization=1.0`` and no early stopping (its validation part
     would be random frames of the training recordings, which leak through time).
@@ -485,12 +486,12 @@ def make_minirocket(
     random_state: int | None = None,
     *,
     layout: SensorLayout | None = None,
-    k: int = 10,
+    k: int = 20,
     pool: str = "regions",
     grid: Sequence[int] = (4, 4),
     n_features: int = 2016,
     max_dilations_per_kernel: int = 32,
-    C: float = 0.1,
+    C: float = 0.01,
     max_iter: int = 1000,
     class_weight: dict | str | None = None,
 ) -> Pipeline:
