@@ -1,4 +1,5 @@
-"""scikit-learn models: the paper's normalised SVM and its other candidates (Section 3.2.4).
+"""scikit-learn models: the paper's normalised SVM, its other candidates (Section 3.2.4) and
+models on pooled pressure (``pressure_sum``, ``hgb``, ``minirocket``).
 
 The paper compared random forest, SVM, a neural network and ensembles on flattened haptic maps
 and kept "normalization preprocessing and SVM". Every model here is a plain scikit-learn
@@ -8,6 +9,10 @@ paper's guess-ratio experiment) and joblib export work on all of them unchanged.
 
 Features are the real sensels of a :class:`~gripnet.sensors.SensorLayout` in its
 ``sensel_index`` order (see :func:`sensel_features`); masked cells never reach a model.
+The pooled-pressure models are pipelines whose first step,
+:class:`~gripnet.models.features.PressureFeatures`, turns those sensel windows into pooled
+channels: their factories take the ``layout`` and the window's ``k`` from
+:func:`~gripnet.models.registry.build_model`.
 This module imports neither torch nor lightning, so sklearn-only runs start fast.
 """
 
@@ -19,7 +24,12 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.calibration import CalibratedClassifierCV
-from sklearn.ensemble import RandomForestClassifier, StackingClassifier, VotingClassifier
+from sklearn.ensemble import (
+    HistGradientBoostingClassifier,
+    RandomForestClassifier,
+    StackingClassifier,
+    VotingClassifier,
+)
 from sklearn.linear_model import LogisticRegression
 from sklearn.neural_network import MLPClassifier
 from sklearn.pipeline import Pipeline
@@ -308,4 +318,223 @@ def make_ensemble(
         final_estimator=LogisticRegression(C=final_C, random_state=random_state),
         cv=cv,
         stack_method="predict_proba",
+    )
+
+
+# -- models on pooled pressure -----------------------------------------------------------------
+
+
+def _need_layout(name: str, layout: SensorLayout | None) -> SensorLayout:
+    if not isinstance(layout, SensorLayout):
+        raise ValueError(f"{name} pools the sensels of a layout: pass layout=SensorLayout")
+    return layout
+
+
+def make_pressure_sum(
+    random_state: int | None = None,
+    *,
+    layout: SensorLayout | None = None,
+    k: int = 2,
+    rate: bool = True,
+    C: float = 1.0,
+    class_weight: dict | str | None = None,
+) -> Pipeline:
+    """The floor any learnt model must beat: total force and its rate -> logistic regression.
+
+    Features: the sum of the newest frame's real sensels (layout units) and, with ``rate``,
+    its change since the window's oldest frame (``(k-1) * stride`` frames earlier; k must be
+    >= 2 then). Standardised, then a logistic regression: the boundary is a line in (force,
+    rate), a 1-D force threshold with ``rate=False``. Nothing about where on the hand the
+    force sits reaches it.
+    """
+    from gripnet.models.features import PressureFeatures
+
+    layout = _need_layout("pressure_sum", layout)
+    if rate and int(k) < 2:
+        raise ValueError(
+            "pressure_sum: rate=true needs a window of k >= 2 frames (the rate is the change "
+            "over the window); set window.k or rate=false"
+        )
+    features = PressureFeatures(
+        layout=layout, k=int(k), pool="total", frames="last", lags=(int(k) - 1,) if rate else ()
+    )
+    return Pipeline(
+        [
+            ("features", features),
+            ("scaler", StandardScaler()),
+            ("clf", LogisticRegression(C=C, class_weight=class_weight, random_state=random_state)),
+        ]
+    )
+
+
+# hgb's own settings (pooling, threads); its other params go to the boosting classifier.
+HGB_OWN_PARAMS = ("pool", "grid", "lags", "stability", "frames", "n_threads")
+
+_THREADPOOLS: Any = None
+
+
+def _threadpools() -> Any:
+    """One cached ``ThreadpoolController``: building one scans the loaded libraries (~3 ms),
+    far too slow to do per controller decision; limiting through a cached one costs ~20 us."""
+    global _THREADPOOLS
+    if _THREADPOOLS is None:
+        from threadpoolctl import ThreadpoolController
+
+        _THREADPOOLS = ThreadpoolController()
+    return _THREADPOOLS
+
+
+class OpenMPThreads(ClassifierMixin, BaseEstimator):
+    """Fit and predict ``estimator`` with OpenMP limited to ``n_threads`` threads.
+
+    scikit-learn's histogram gradient boosting has no ``n_jobs``: it takes every core through
+    OpenMP. On shared or busy cores that is several times slower than one thread (a fit of
+    200 rounds on 4000 windows: 0.8 s with 1 thread, 3.6 s with 2 contended ones; a batch-1
+    prediction 1.3 ms against 22 ms), and a Hydra sweep running jobs in parallel
+    oversubscribes them. The numbers do not depend on the thread count. ``None`` leaves
+    OpenMP alone.
+    """
+
+    def __init__(self, estimator: Any = None, n_threads: int | None = 1) -> None:
+        self.estimator = estimator
+        self.n_threads = n_threads
+
+    def _limit(self) -> Any:
+        import contextlib
+
+        if self.n_threads is None:
+            return contextlib.nullcontext()
+        return _threadpools().limit(limits=int(self.n_threads), user_api="openmp")
+
+    def fit(self, X: Any, y: Any) -> OpenMPThreads:
+        with self._limit():
+            self.estimator_ = clone(self.estimator).fit(X, y)
+        self.classes_ = self.estimator_.classes_
+        return self
+
+    def predict_proba(self, X: Any) -> np.ndarray:
+        check_is_fitted(self)
+        with self._limit():
+            return self.estimator_.predict_proba(X)
+
+    def predict(self, X: Any) -> np.ndarray:
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+
+def make_hgb(
+    random_state: int | None = None,
+    *,
+    layout: SensorLayout | None = None,
+    k: int = 21,
+    pool: str = "grid",
+    grid: Sequence[int] = (4, 4),
+    lags: Sequence[int] = (1, 5, 10, 20),
+    stability: bool = False,
+    frames: str = "last",
+    n_threads: int | None = 1,
+    **hp: Any,
+) -> Pipeline:
+    """Pooled maps and their causal differences -> ``HistGradientBoostingClassifier``.
+
+    Default features: the newest frame pooled to a 4 x 4 grid of blocks (sums of real
+    sensels) plus its differences to the frames 1, 5, 10 and 20 window steps earlier (the
+    shipped window k=21, stride=10: 0.1 to 2 s at 100 Hz; with stride=1, k=6 and lags
+    (1, 5), the 1- and 5-frame differences). ``hp`` go to the classifier; defaults: 200 boosting
+    rounds of at most 15 leaves, ``min_samples_leaf=40`` (neighbouring 100 Hz frames are
+    near duplicates), ``l2_regularization=1.0`` and no early stopping (its validation part
+    would be random frames of the training recordings, which leak through time).
+    ``n_threads`` bounds its OpenMP threads (:class:`OpenMPThreads`; results do not depend
+    on it).
+    """
+    from gripnet.models.features import PressureFeatures, pool_channels
+
+    layout = _need_layout("hgb", layout)
+    pool_channels(layout, pool, _tuple_sizes(grid))  # a bad pool fails here, not at fit
+    params: dict[str, Any] = {
+        "max_iter": 200,
+        "learning_rate": 0.1,
+        "max_leaf_nodes": 15,
+        "min_samples_leaf": 40,
+        "l2_regularization": 1.0,
+        "early_stopping": False,
+    }
+    params.update(hp)
+    features = PressureFeatures(
+        layout=layout,
+        k=int(k),
+        pool=pool,
+        grid=tuple(_tuple_sizes(grid)),
+        frames=frames,
+        lags=tuple(int(v) for v in lags),
+        stability=bool(stability),
+    )
+    return Pipeline(
+        [
+            ("features", features),
+            (
+                "clf",
+                OpenMPThreads(
+                    HistGradientBoostingClassifier(random_state=random_state, **params),
+                    n_threads=n_threads,
+                ),
+            ),
+        ]
+    )
+
+
+def make_minirocket(
+    random_state: int | None = None,
+    *,
+    layout: SensorLayout | None = None,
+    k: int = 20,
+    pool: str = "regions",
+    grid: Sequence[int] = (4, 4),
+    n_features: int = 2016,
+    max_dilations_per_kernel: int = 32,
+    C: float = 0.01,
+    max_iter: int = 1000,
+    class_weight: dict | str | None = None,
+) -> Pipeline:
+    """Per-channel pressure series of the window -> MiniRocket -> logistic regression.
+
+    The window's ``k`` frames (k >= 9) are pooled (``pool``: region sums by default, or a
+    grid of blocks) into ``C`` series of ``k`` points; :class:`~gripnet.models.minirocket.
+    MiniRocket` turns them into ``n_features`` PPV features; a standardised L2 logistic
+    regression (``C``) gives P(release). A logistic regression rather than the reference's
+    ridge classifier because the threshold against early release needs probabilities.
+    """
+    from gripnet.models.features import PressureFeatures, pool_channels
+    from gripnet.models.minirocket import MiniRocket
+
+    layout = _need_layout("minirocket", layout)
+    pool_channels(layout, pool, _tuple_sizes(grid))  # a bad pool fails here, not at fit
+    features = PressureFeatures(
+        layout=layout, k=int(k), pool=pool, grid=tuple(_tuple_sizes(grid)), frames="all"
+    )
+    rocket = MiniRocket(
+        n_timepoints=int(k),
+        n_features=int(n_features),
+        max_dilations_per_kernel=int(max_dilations_per_kernel),
+        random_state=random_state,
+    )
+    if int(k) < 9:
+        raise ValueError(
+            f"minirocket needs windows of at least 9 frames (MiniRocket's kernels are 9 long); "
+            f"window.k is {k}"
+        )
+    return Pipeline(
+        [
+            ("features", features),
+            ("rocket", rocket),
+            ("scaler", StandardScaler()),
+            (
+                "clf",
+                LogisticRegression(
+                    C=C,
+                    max_iter=int(max_iter),
+                    class_weight=class_weight,
+                    random_state=random_state,
+                ),
+            ),
+        ]
     )
