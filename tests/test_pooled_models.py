@@ -306,7 +306,10 @@ def _run_folder(folder: Path, dataset: Path, spec: ModelSpec) -> Path:
 def test_pooled_models_export_reload_and_drive_the_controller(name, pooled_dataset, tmp_path):
     spec = _spec(name)
     run = _run_folder(tmp_path / "run", pooled_dataset, spec)
-    exp = export_model(run, tmp_path / "model", trainer=dict(TRAINER))
+    # export mechanics only: the fake run has no test numbers to qualify by
+    exp = export_model(
+        run, tmp_path / "model", trainer=dict(TRAINER), qualification=(True, "test fixture")
+    )
     m = exp.manifest
     span = (spec.k - 1) * spec.stride + 1
     assert m["window"] == {"k": spec.k, "stride": spec.stride, "span": span}
