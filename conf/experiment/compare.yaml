@@ -15,5 +15,5 @@ hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      model: svm,random_forest,mlp,ensemble,cnn,gru,tcn
+      model: pressure_sum,svm,random_forest,mlp,ensemble,hgb,minirocket,cnn,gru,tcn
       split: known_blocked,location,gesture
