@@ -14,6 +14,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.models.registry import MODEL_NAMES
+
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
@@ -48,9 +50,7 @@ def register(subparsers: Any) -> None:
     a.set_defaults(func=_add)
     t = sub.add_parser("train", help="validate, choose and export a new model version")
     t.add_argument("name")
-    t.add_argument(
-        "--model", default="auto", help="svm, random_forest, mlp, ensemble, cnn, gru, tcn or auto"
-    )
+    t.add_argument("--model", default="auto", help=f"{', '.join(MODEL_NAMES)} or auto")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument(
         "--candidates",
