@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.cli._common import ExtendAction
+from gripnet.models.registry import MODEL_NAMES
 
 
 def register(subparsers: Any) -> None:
@@ -52,9 +53,7 @@ def register(subparsers: Any) -> None:
     a.set_defaults(func=_add)
     t = sub.add_parser("train", help="validate, choose and export a new model version")
     t.add_argument("name")
-    t.add_argument(
-        "--model", default="auto", help="svm, random_forest, mlp, ensemble, cnn, gru, tcn or auto"
-    )
+    t.add_argument("--model", default="auto", help=f"{', '.join(MODEL_NAMES)} or auto")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument(
         "--candidates",
