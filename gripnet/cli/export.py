@@ -56,7 +56,10 @@ def _run(args: argparse.Namespace) -> int:
     print(f"files     {files}, manifest.json")
     print(f"window    k={manifest['window']['k']} stride={manifest['window']['stride']}")
     cap = manifest["threshold_rule"]["max_early_release"]
-    print(f"threshold {manifest['threshold']:.4f} (early release <= {cap:g} on validation)")
+    rule = manifest["threshold_rule"]
+    print(
+        f"threshold {manifest['threshold']:.4f} (early release <= {cap:g} on {rule['chosen_on']})"
+    )
     if "capped" in val:
         c = val["capped"]
         print(

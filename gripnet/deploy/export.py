@@ -123,7 +123,15 @@ def _winner_reason(record: dict[str, Any]) -> str:
     win, cap, split = record["winner"], record.get("cap"), record.get("split")
     er = win.get("early_release_rate")
     text = f"the winner of a reported sweep ({record.get('rule_name') or 'its'} rule"
-    if isinstance(er, int | float) and isinstance(cap, int | float):
+    ev = win.get("events") or {}
+    if record.get("rule_name") == "events" and ev.get("n") and isinstance(cap, int | float):
+        bound = ev.get("early_upper95")
+        text += (
+            f": {ev['early']}/{ev['n']} test handovers released early on unseen {split} "
+            f"(upper 95 % bound {100 * bound:.1f} %), {record.get('gate') or 'rate'} "
+            f"<= cap {100 * cap:g} %"
+        )
+    elif isinstance(er, int | float) and isinstance(cap, int | float):
         text += f": test early release {100 * er:.2f} % on unseen {split} <= cap {100 * cap:g} %"
     return text + ")"
 
