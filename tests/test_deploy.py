@@ -707,7 +707,7 @@ def test_sweep_report_export_control_with_the_commands_only(tmp_path):
     # the tiny set's svm breaks the default 1 % cap on unseen locations (about 11 %, synthetic):
     # the flow is under test here, so the report judges by a cap it meets
     out = command("gripnet", "-q", "report", str(sweep), "--cap", "0.25")
-    assert "winner (capped rule" in out
+    assert "winner (events rule" in out
     assert (sweep / "report" / "winner.json").is_file() and not (sweep / "winner.json").exists()
     out = command("gripnet", "-q", "export", str(sweep), "--out", str(site))
     assert "qualified yes: the winner of a reported sweep" in out
