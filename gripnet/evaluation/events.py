@@ -146,17 +146,27 @@ def passes_gate(summary: Mapping[str, Any], cap: float, gate: str = "rate") -> t
     """Whether an event summary meets the cap, and why (in words), under ``gate``.
 
     ``rate``: the pooled early-release rate is within the cap; ``bound``: its one-sided 95 %
-    upper bound is (which needs :func:`trials_to_certify` handovers with none early).
+    upper bound is (which needs :func:`trials_to_certify` handovers with none early). The
+    reason names the worst fold where the summary has one.
     """
     if gate not in GATES:
         raise ValueError(f"eval.gate must be one of {', '.join(GATES)}, got {gate!r}")
     n = int(summary.get("n") or 0)
     if n == 0:
-        return False, "no graded handover: nothing shows the cap is met"
+        return (
+            False,
+            "no graded handover (an older run, or no test recording): nothing shows the cap is met",
+        )
     early = int(summary["counts"]["early"])
     rate = early / n
-    bound = float(summary.get("early_upper95", upper_bound(early, n)))
-    what = f"{early}/{n} handovers released early ({100 * rate:.2f} %, upper 95 % bound {100 * bound:.2f} %)"
+    bound = summary.get("early_upper95")
+    bound = upper_bound(early, n) if bound is None or math.isnan(bound) else float(bound)
+    worst = (summary.get("worst_fold") or {}).get("early_rate")
+    worst_text = "" if worst is None or math.isnan(worst) else f", worst fold {100 * worst:.1f} %"
+    what = (
+        f"{early}/{n} handovers early ({100 * rate:.2f} %, upper 95 % bound "
+        f"{100 * bound:.2f} %{worst_text})"
+    )
     value = rate if gate == "rate" else bound
     label = "pooled early-release rate" if gate == "rate" else "upper 95 % bound"
     if value <= cap + 1e-12:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.atomic import write_json_atomic
-from gripnet.evaluation.events import GATES, upper_bound
+from gripnet.evaluation.events import GATES, passes_gate
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
 
@@ -126,20 +126,17 @@ def resolve_gate(runs: Sequence[Run], split: str, gate: str | None) -> str:
 
 
 def _event_gate(row: ComparisonRow, cap: float, gate: str) -> tuple[bool, str]:
-    n, early = row.events_n, row.events_early
-    if n == 0:
-        return False, "no per-handover replay in this run (older run, or no test recording)"
-    bound = row.events_early_upper95
-    if math.isnan(bound):
-        bound = upper_bound(early, n)
-    what = (
-        f"{early}/{n} handovers early ({pct(early / n, digits=2)} %, upper 95 % bound "
-        f"{pct(bound, digits=2)} %, worst fold {pct(row.events_worst_fold_early_rate, digits=1)} %)"
+    """The safety gate (:func:`~gripnet.evaluation.events.passes_gate`) on a row's events."""
+    return passes_gate(
+        {
+            "n": row.events_n,
+            "counts": {"early": row.events_early},
+            "early_upper95": row.events_early_upper95,
+            "worst_fold": {"early_rate": row.events_worst_fold_early_rate},
+        },
+        cap,
+        gate,
     )
-    value, label = (early / n, "pooled rate") if gate == "rate" else (bound, "upper bound")
-    if value <= cap + 1e-12:
-        return True, f"{what}: {label} <= cap {pct(cap, digits=2)} %"
-    return False, f"{what}: {label} > cap {pct(cap, digits=2)} %"
 
 
 def choose_winner(
