@@ -19,7 +19,7 @@ import os
 import platform
 import time
 from collections.abc import Mapping
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -150,18 +150,12 @@ def _evaluate_fold(
         times, probs = replay_probs(clf, index, rec_pos, policy.period_s)
         replays = {}
         for name, t in (("capped", threshold), ("at_0.5", 0.5)):
-            cfg = PolicyConfig(
-                threshold=t,
-                k_consecutive=policy.k_consecutive,
-                min_wait_s=policy.min_wait_s,
-                period_s=policy.period_s,
-            )
             replays[name] = replay_release(
                 times,
                 probs,
                 release_s=ho.ready_s,
                 contact_s=ho.contact_s,
-                policy=cfg,
+                policy=replace(policy, threshold=t),
                 timing=timing,
             )
         # The capped threshold is the deployed operating point, so its replay is the main row.
@@ -194,12 +188,9 @@ def _threshold_samples(
     mode = _threshold_mode(ev)
     if mode != "val+same_user" or "user" not in (fold.within or {}):
         return val
-    used = set(fold.train) | set(fold.test)
-    user = fold.within["user"]
     masks = {
-        r.id: np.ones(r.n_frames, dtype=bool)
-        for r in index.recordings
-        if r.id not in used and r.column("user") == user
+        rid: np.ones(index.recordings[index.position(rid)].n_frames, dtype=bool)
+        for rid in _outside_ids(index, fold)
     }
     extra = select_samples(index, masks=masks, time_subsample=time_subsample)
     return Samples.concat([val, extra])
@@ -255,7 +246,7 @@ def _calibrate_fold(
             policy=policy,
             timing=timing,
             cap=cap,
-            config=CalibrationConfig(**_plain(ev.get("calibration") or {})),
+            config=calibration_config(ev),
             seed=seed + int(fold.index),
         )
     # Frame-level splits: a recording is on both sides of the fold, so no replay is held out;
@@ -327,6 +318,20 @@ class FoldPlan:
             yield f, dm.fold, train, val, test
 
 
+def policy_config(policy: Any) -> PolicyConfig:
+    """``eval.policy`` of a config as a :class:`PolicyConfig` (threshold 0.5 until calibrated)."""
+    return PolicyConfig(
+        k_consecutive=int(policy["k_consecutive"]),
+        min_wait_s=float(policy["min_wait_s"]),
+        period_s=float(policy["period_s"]),
+    )
+
+
+def calibration_config(ev: Any) -> CalibrationConfig:
+    """``eval.calibration`` of a config (missing: the defaults)."""
+    return CalibrationConfig(**(_plain(ev.get("calibration")) or {}))
+
+
 def timing_config(timing: Any) -> TimingConfig:
     """``eval.timing`` of a config as a :class:`TimingConfig` (missing keys: the defaults)."""
     d = TimingConfig()
@@ -345,12 +350,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
     spec = model_spec(cfg.model)
     seed = int(cfg.seed)
     ev = cfg.eval
-    policy = PolicyConfig(
-        threshold=0.5,
-        k_consecutive=int(ev.policy.k_consecutive),
-        min_wait_s=float(ev.policy.min_wait_s),
-        period_s=float(ev.policy.period_s),
-    )
+    policy = policy_config(ev.policy)
     timing = timing_config(ev.timing)
     plan = FoldPlan(cfg, spec)
     index, split = plan.index, plan.split

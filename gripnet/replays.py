@@ -118,54 +118,26 @@ def calibrate_threshold(
     """
     locations = [index.recordings[index.position(r)].column("location") for r in train_ids]
     method, groups = inner_groups(train_ids, locations, max_groups=config.max_groups, seed=seed)
-    plan: list[tuple[str, Any, list[str]]] = []
-    if groups:
-        for g in groups:
-            plan.append((",".join(g), None, g))
-    else:
-        plan.append(("outside", fitted, list(outside_ids)))
     replays: list[dict[str, Any]] = []
     skipped: list[str] = []
-    for name, model, ids in plan:
-        ids = [r for r in ids if handovers[r].excluded is None]
-        if not ids:
+    for g in groups:
+        ids = [r for r in g if handovers[r].excluded is None]
+        model = refit(ids) if ids else None
+        if model is None:
+            skipped.append(",".join(g))
             continue
-        m = model if model is not None else refit(ids)
-        if m is None:
-            skipped.append(name)
-            continue
-        for rid in ids:
-            ho = handovers[rid]
-            t, p = replay_probs(m, index, index.position(rid), policy.period_s)
-            e = early_threshold(
-                t,
-                p,
-                ready_s=ho.ready_s,
-                contact_s=ho.contact_s,
-                policy=policy,
-                events=timing.events,
-            )
-            replays.append({"recording": rid, "inner_fold": name, "early_threshold": _finite(e)})
+        replays += _replays(model, index, ids, ",".join(g), handovers, policy, timing)
+    if not replays:
+        # No inner fold (one training recording) or none could be fitted: the whole-side model
+        # on the recordings outside the fold.
+        ids = [r for r in outside_ids if handovers[r].excluded is None]
+        replays = _replays(fitted, index, ids, "outside", handovers, policy, timing)
+        method = "outside"
     note = (
         f"inner folds left out for lack of training data without them: {', '.join(skipped)}"
         if skipped
         else None
     )
-    if not replays and groups and outside_ids:
-        # No inner fold could be fitted: the whole-side model on the recordings outside.
-        return calibrate_threshold(
-            index,
-            train_ids=train_ids[:1],
-            fitted=fitted,
-            refit=refit,
-            outside_ids=outside_ids,
-            handovers=handovers,
-            policy=policy,
-            timing=timing,
-            cap=cap,
-            config=config,
-            seed=seed,
-        )
     if not replays:
         return Calibration(
             max(0.5, config.min_threshold),
@@ -175,6 +147,27 @@ def calibrate_threshold(
     values = [-math.inf if r["early_threshold"] is None else r["early_threshold"] for r in replays]
     thr = threshold_for_cap(values, cap, floor=config.min_threshold)
     return Calibration(float(thr), method, replays, note=note)
+
+
+def _replays(
+    model: Any,
+    index: Any,
+    ids: Sequence[str],
+    name: str,
+    handovers: Mapping[str, Handover],
+    policy: PolicyConfig,
+    timing: TimingConfig,
+) -> list[dict[str, Any]]:
+    """Each recording of ``ids`` replayed by ``model``, reduced to its early threshold."""
+    out = []
+    for rid in ids:
+        ho = handovers[rid]
+        t, p = replay_probs(model, index, index.position(rid), policy.period_s)
+        e = early_threshold(
+            t, p, ready_s=ho.ready_s, contact_s=ho.contact_s, policy=policy, events=timing.events
+        )
+        out.append({"recording": rid, "inner_fold": name, "early_threshold": _finite(e)})
+    return out
 
 
 def make_refit(

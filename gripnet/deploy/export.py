@@ -250,11 +250,7 @@ def _calibrate_scope(
     seed: int,
 ) -> Any:
     """The deployed threshold by the rule the run's folds used (``eval.threshold_on=inner``)."""
-    from omegaconf import OmegaConf
-
-    from gripnet.control.policy import PolicyConfig
-    from gripnet.evaluation.calibration import CalibrationConfig
-    from gripnet.experiment import timing_config
+    from gripnet.experiment import calibration_config, policy_config, timing_config
     from gripnet.recording import read_meta
     from gripnet.replays import calibrate_threshold, handover_of, make_refit, side_ids
 
@@ -267,7 +263,6 @@ def _calibrate_scope(
         )
         for r in ids
     }
-    pol = OmegaConf.to_container(ev.policy, resolve=True)
     return calibrate_threshold(
         index,
         train_ids=ids,
@@ -275,16 +270,10 @@ def _calibrate_scope(
         refit=make_refit(clf.spec, index, train, val, seed=seed, trainer=trainer),
         outside_ids=[],
         handovers=handovers,
-        policy=PolicyConfig(
-            k_consecutive=int(pol["k_consecutive"]),
-            min_wait_s=float(pol["min_wait_s"]),
-            period_s=float(pol["period_s"]),
-        ),
+        policy=policy_config(ev.policy),
         timing=timing_config(ev.timing),
         cap=float(ev.max_early_release),
-        config=CalibrationConfig(
-            **OmegaConf.to_container(ev.get("calibration") or {}, resolve=True)
-        ),
+        config=calibration_config(ev),
         seed=seed,
     )
 
