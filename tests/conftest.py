@@ -120,3 +120,38 @@ def labelled_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def labelled_index(labelled_dataset: Path) -> DatasetIndex:
     """The :class:`DatasetIndex` of ``labelled_dataset``."""
     return DatasetIndex.from_folder(labelled_dataset)
+
+
+#: Lightning settings of the small fits tests make (one CPU thread, deterministic).
+TEST_TRAINER = {"accelerator": "cpu", "devices": 1, "deterministic": True, "num_threads": 1}
+
+
+def write_run_folder(
+    folder: Path, dataset: Path, model: Mapping[str, object], aggregate: Mapping[str, object]
+) -> Path:
+    """A run folder as gripnet-train leaves it (resolved config + metrics), without fitting:
+    what ``gripnet export`` reads. ``aggregate`` is the metrics' test summary."""
+    import json
+
+    import yaml
+
+    cfg = {
+        "seed": 0,
+        "model": dict(model),
+        "data": {"path": str(dataset), "time_subsample": 2, "val_fraction": 0.25},
+        "trainer": {**TEST_TRAINER, "progress_bar": False},
+        "eval": {
+            "max_early_release": 0.01,
+            "policy": {"period_s": 0.25, "k_consecutive": 2, "min_wait_s": 0.0},
+        },
+    }
+    folder.mkdir(parents=True)
+    (folder / "config.yaml").write_text(yaml.safe_dump(json.loads(json.dumps(cfg))))
+    metrics = {
+        "model": model["name"],
+        "split": "location",
+        "split_hash": "f" * 64,
+        "aggregate": dict(aggregate),
+    }
+    (folder / "metrics.json").write_text(json.dumps(metrics))
+    return folder

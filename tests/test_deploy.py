@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import make_labelled_dataset, small_layout
+from conftest import TEST_TRAINER as TRAINER
+from conftest import make_labelled_dataset, small_layout, write_run_folder
 from omegaconf import OmegaConf
 
 from gripnet.data.index import DatasetIndex
@@ -22,7 +23,6 @@ from gripnet.models.classifier import window_frames
 from gripnet.sensors import layout_from_mask
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
-TRAINER = {"accelerator": "cpu", "devices": 1, "deterministic": True, "num_threads": 1}
 
 # name -> (params override, window, optim override): small and quick, every kind represented
 MODELS = {
@@ -52,26 +52,8 @@ def make_run(folder: Path, dataset: Path, name: str, early_release: float = 0.0)
         model["window"] = window
     if optim:
         model["optim"].update(optim)
-    cfg = {
-        "seed": 0,
-        "model": model,
-        "data": {"path": str(dataset), "time_subsample": 2, "val_fraction": 0.25},
-        "trainer": {**TRAINER, "progress_bar": False},
-        "eval": {
-            "max_early_release": 0.01,
-            "policy": {"period_s": 0.25, "k_consecutive": 2, "min_wait_s": 0.0},
-        },
-    }
-    folder.mkdir(parents=True)
-    (folder / "config.yaml").write_text(yaml.safe_dump(cfg))
-    metrics = {
-        "model": name,
-        "split": "location",
-        "split_hash": "f" * 64,
-        "aggregate": {"capped": {"early_release_rate": early_release, "accuracy": 0.9}},
-    }
-    (folder / "metrics.json").write_text(json.dumps(metrics))
-    return folder
+    aggregate = {"capped": {"early_release_rate": early_release, "accuracy": 0.9}}
+    return write_run_folder(folder, dataset, model, aggregate)
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@ interface, causality, export -> reload -> controller."""
 
 from __future__ import annotations
 
-import json
 import shutil
 import subprocess
 import sys
@@ -11,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from conftest import SMALL_MASKED, SMALL_SHAPE, make_labelled_dataset
+from conftest import SMALL_MASKED, SMALL_SHAPE, make_labelled_dataset, write_run_folder
+from conftest import TEST_TRAINER as TRAINER
 from omegaconf import OmegaConf
 
 from gripnet.control.controller import ReleaseController, run_replay
@@ -29,7 +28,6 @@ from gripnet.sensors import layout_from_mask, tekscan_4256e_52x46
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
 POOLED = ("pressure_sum", "hgb", "minirocket")
-TRAINER = {"accelerator": "cpu", "devices": 1, "deterministic": True, "num_threads": 1}
 # Windows that fit the fixture's 20 Hz, 3-4 s recordings; params that keep the fits quick.
 WINDOWS = {"pressure_sum": (2, 5), "hgb": (6, 1), "minirocket": (10, 2)}
 QUICK = {
@@ -285,21 +283,7 @@ def _run_folder(folder: Path, dataset: Path, spec: ModelSpec) -> Path:
         "window": {"k": spec.k, "stride": spec.stride},
         "params": spec.params,
     }
-    cfg = {
-        "seed": 0,
-        "model": model,
-        "data": {"path": str(dataset), "time_subsample": 2, "val_fraction": 0.25},
-        "trainer": {**TRAINER, "progress_bar": False},
-        "eval": {
-            "max_early_release": 0.01,
-            "policy": {"period_s": 0.25, "k_consecutive": 2, "min_wait_s": 0.0},
-        },
-    }
-    folder.mkdir(parents=True)
-    (folder / "config.yaml").write_text(yaml.safe_dump(json.loads(json.dumps(cfg))))
-    metrics = {"model": spec.name, "split": "location", "split_hash": "f" * 64, "aggregate": {}}
-    (folder / "metrics.json").write_text(json.dumps(metrics))
-    return folder
+    return write_run_folder(folder, dataset, model, {})
 
 
 @pytest.mark.parametrize("name", POOLED)
