@@ -26,6 +26,7 @@ from gripnet.atomic import (
 from gripnet.io.wav import write_wav
 from gripnet.recording import Recording, save_recording
 from gripnet.sensors import layout_from_mask
+from tests.test_recording import make_meta
 
 PACKAGE = Path(gripnet.__file__).parent
 
@@ -46,16 +47,7 @@ def _mode(path: Path) -> int:
 def _recording() -> Recording:
     mask = np.ones((4, 3), dtype=bool)
     layout = layout_from_mask(mask, fps=10.0, name="tiny")
-    meta = {
-        "user": "u1",
-        "object": "bolt",
-        "mass_kg": 0.216,
-        "location": 0,
-        "gesture": "pinch",
-        "orientation": "horizontal",
-        "hand_relation": "overhand",
-        "events": {"contact_s": None, "command_s": None, "release_s": None},
-    }
+    meta = make_meta()
     frames = np.arange(5 * 4 * 3, dtype=np.uint8).reshape(5, 4, 3)
     return Recording(frames, layout, meta, audio=np.zeros(800, np.float32), sample_rate=1600)
 

@@ -93,7 +93,7 @@ def test_frame_mean_under_the_cap_but_early_handovers_fail_the_gate(tmp_path):
         {"user": "u2", "at_0.5": (0.9, 0.02, 0.1), "capped": (0.9, 0.02, 0.1), "threshold": 0.6},
         {"user": "u2", "at_0.5": (0.9, 0.0, 0.1), "capped": (0.9, 0.0, 0.1), "threshold": 0.6},
     ]
-    run = make_run(
+    make_run(
         tmp_path / "0_svm_location", folds=folds, events=["success", "success", "early", "success"]
     )
     from gripnet.report.collect import collect
@@ -107,7 +107,6 @@ def test_frame_mean_under_the_cap_but_early_handovers_fail_the_gate(tmp_path):
     why = ev["candidates"][0]["why"]
     assert "1/4 handovers early" in why and "worst fold 100.0 %" in why
     assert ev["candidates"][0]["events"]["trials_to_certify"] == 299
-    assert run.is_dir()
 
 
 def _replay_early(t, p, ready, thr, k, min_wait=0.0, contact=None):
