@@ -231,3 +231,12 @@ def test_a_winner_that_never_releases_is_flagged_as_not_yet_useful():
     good = replace(row, events_success_rate=0.9, events_no_release_rate=0.1)
     w2 = choose_winner([good], rule="events", split="location", cap=0.01, synthetic=True)
     assert "warning" not in w2["winner"]
+
+
+def test_not_yet_useful_names_the_rates_and_stays_quiet_for_a_useful_or_unmeasured_model():
+    from gripnet.evaluation.events import not_yet_useful
+
+    msg = not_yet_useful("svm", 0.25, 0.7, 0.05)
+    assert msg and "svm" in msg and "25.0 %" in msg and "no release 70.0 %" in msg
+    assert not_yet_useful("svm", 0.5, 0.5, 0.0) is None
+    assert not_yet_useful("svm", float("nan"), float("nan"), float("nan")) is None

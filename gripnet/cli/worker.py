@@ -146,6 +146,8 @@ def _train(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
+    if s.get("warning"):
+        print(f"warning   {s['warning']}")
     print(f"latest    {w.models / 'latest'} -> {s['version']}")
     return 0
 

@@ -142,6 +142,24 @@ def event_summary(
     return out
 
 
+#: Below this per-handover success rate a model that passes the gate is called not yet useful.
+USEFUL_SUCCESS = 0.5
+
+
+def not_yet_useful(label: str, success: float, no_release: float, late: float) -> str | None:
+    """Why a model that passes the gate still is not worth deploying, or None.
+
+    Safe is not the same as useful: a model that holds on to everything passes the gate.
+    """
+    if math.isnan(success) or success >= USEFUL_SUCCESS:
+        return None
+    return (
+        f"{label} passes the safety gate but released well in only {100 * success:.1f} % of "
+        f"its replayed handovers (no release {100 * no_release:.1f} %, late {100 * late:.1f} %): "
+        "safe, not yet useful"
+    )
+
+
 def passes_gate(summary: Mapping[str, Any], cap: float, gate: str = "rate") -> tuple[bool, str]:
     """Whether an event summary meets the cap, and why (in words), under ``gate``.
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.atomic import write_json_atomic
-from gripnet.evaluation.events import GATES, passes_gate
+from gripnet.evaluation.events import GATES, not_yet_useful, passes_gate
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
 
@@ -231,18 +231,11 @@ def choose_winner(
             "split_hash": row.split_hash,
             "models_saved": models.is_dir() and any(models.iterdir()),
         }
-        if (
-            rule == "events"
-            and not math.isnan(row.events_success_rate)
-            and row.events_success_rate < 0.5
-        ):
-            # Safe is not the same as useful: a model that holds on to everything passes the gate.
-            winner["warning"] = (
-                f"{row.label} passes the safety gate but released well in only "
-                f"{pct(row.events_success_rate)} % of its replayed handovers (no release "
-                f"{pct(row.events_no_release_rate)} %, late {pct(row.events_late_rate)} %): "
-                "safe, not yet useful"
-            )
+        useless = not_yet_useful(
+            row.label, row.events_success_rate, row.events_no_release_rate, row.events_late_rate
+        )
+        if rule == "events" and useless:
+            winner["warning"] = useless
         if not winner["models_saved"]:
             winner["export_note"] = (
                 "this run did not save its fitted models (save_models=false): re-run it with "

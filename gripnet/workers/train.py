@@ -32,6 +32,7 @@ from typing import Any
 from gripnet.atomic import write_json_atomic
 from gripnet.data.index import DatasetIndex
 from gripnet.errors import DatasetError
+from gripnet.evaluation.events import not_yet_useful
 from gripnet.workers.registry import Worker, WorkerError
 
 AUTO_CANDIDATES = ("svm", "random_forest", "cnn")
@@ -126,6 +127,8 @@ def _score(metrics: dict[str, Any], cap: float) -> dict[str, Any]:
         "location_early_release": num(rates.get("early"), 1.0),
         "location_early_upper95": num(ev.get("early_upper95"), 1.0),
         "location_worst_fold_early": num((ev.get("worst_fold") or {}).get("early_rate"), 1.0),
+        "location_no_release": num(rates.get("no_release"), 1.0),
+        "location_late": num(rates.get("late"), 0.0),
         "location_accuracy": num((agg.get("capped") or {}).get("accuracy"), 0.0),
     }
 
@@ -225,11 +228,22 @@ def train_worker(
         qualification=(live, why),
     )
     previous = worker.latest()
+    warning = (
+        not_yet_useful(
+            best["model"],
+            best["location_success"],
+            best.get("location_no_release", float("nan")),
+            best.get("location_late", float("nan")),
+        )
+        if live
+        else None
+    )
     summary = {
         "version": version,
         "model": best["model"],
         "why": why,
         "qualified": live,
+        "warning": warning,
         "latest": version if live else previous,
         "cap": cfg_cap,
         "candidates": table,
