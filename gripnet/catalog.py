@@ -91,3 +91,9 @@ def grip_setting(orientation: str, hand_relation: str, gesture: str) -> GripSett
 # Section 5.1: receivers' preferred waiting time after first contact, per user and overall.
 PAPER_USER_WAIT_MEAN_S: tuple[float, ...] = (1.343, 0.862, 5.460)
 PAPER_OVERALL_WAIT_MEAN_S = 2.555
+
+# Sections 5.2.1-5.2.2, Tables 4 and 6: the normalised SVM's grip-state accuracy (%) on the
+# paper's real gloves, for known settings (random frames), unseen grip locations and unseen
+# gestures. The synthetic world's variation is calibrated against these figures
+# (gripnet.synth.generate.calibration_info); they measure the paper's data, not ours.
+PAPER_SVM_ACCURACY_PCT: dict[str, float] = {"known": 98.52, "location": 88.79, "gesture": 74.22}

@@ -17,11 +17,19 @@ from gripnet.errors import DatasetError, LayoutError
 from gripnet.recording import AUDIO_FILE, FRAMES_FILE, TRUTH_KEYS, load_recording
 from gripnet.sensors import layout_from_mask, tekscan_4256e_52x46
 from gripnet.synth.generate import generate_dataset, make_glove, make_recording
-from gripnet.synth.hand import contact_spread, grip_force, region_kind, region_weights
+from gripnet.synth.hand import (
+    build_up,
+    contact_sites,
+    contact_spread,
+    grip_force,
+    region_kind,
+    region_weights,
+)
 from gripnet.synth.handover import (
     COMMAND_MARGIN_S,
     Glove,
     HandoverSpec,
+    sample_force_params,
     sample_timeline,
     synth_frames,
 )
@@ -198,7 +206,12 @@ def test_timeline_invariants(tiny_dir: Path):
             return float(s[int(a * fps) : int(b * fps)].mean())
 
         held = mean(g + 1.0, g + 3.0)
-        assert mean(0, c - 0.05) < 0.02 * held  # only read noise before contact
+        # Before contact only the posture the hand is held in reads: a small, steady level (the
+        # contact detector takes it as its baseline), no trend and no bumps.
+        before = s[: int((c - 0.05) * rec.fps)]
+        assert before.mean() < 0.1 * held
+        assert before.std() < 0.02 * held
+        assert abs(mean(0, 2) - mean(c - 2.05, c - 0.05)) < 0.02 * held
         touch = mean(c + 0.1, c + 0.2)
         assert touch > mean(0, c - 0.05) + 3  # the light touch survives 1 psi quantisation
         assert touch < 0.5 * held
@@ -277,6 +290,109 @@ def test_firm_grip_reads_a_few_to_tens_of_psi():
     assert loaded.size >= 20
     assert 4 <= np.median(loaded) <= 40
     assert loaded.max() < 250
+
+
+def test_each_setting_presses_its_own_sites_and_glove_sessions_move_the_hand():
+    # A fingertip pinch presses the tip end of the distal pads, a key pinch the thumb's side
+    # of the index finger; every offset stays inside its region.
+    over = contact_sites(SETTINGS["horizontal_overhand_pinch"], LAYOUT)
+    key = contact_sites(SETTINGS["vertical_pinch"], LAYOUT)
+    assert over["index_distal"][0] < -0.5 and abs(over["index_distal"][1]) < 0.1
+    assert key["index_distal"][1] > 0.5 and key["index_middle"][1] > 0.5
+    for name, (dr, dc) in key.items():
+        rows, cols = np.divmod(LAYOUT.regions[name], LAYOUT.shape[1])
+        assert abs(dr) <= (rows.max() - rows.min()) / 2 and abs(dc) <= (cols.max() - cols.min()) / 2
+    # One glove session per setting: the hand sits differently in each, the same within one.
+    user = make_user(0, 2, with_voice=False)
+    assert len(user.sessions) == len(GRIP_SETTINGS)
+    places = {user.placement(g) for g in GRIP_SETTINGS}
+    assert len(places) == len(GRIP_SETTINGS)
+    assert len({user.session(g).seed for g in GRIP_SETTINGS}) == len(GRIP_SETTINGS)
+    d = user.to_dict()["sessions"]
+    assert set(d) == set(SETTINGS) and set(d["vertical_grasp"]) == {"offset", "seed"}
+
+
+def _ready_sensels(frames: np.ndarray, contact_s: float) -> set[int]:
+    """Sensels that read at least half a psi on average before the first touch."""
+    before = frames[: int((contact_s - 0.1) * 100)].reshape(-1, frames[0].size).mean(axis=0)
+    return set(np.flatnonzero(before >= 0.5).tolist())
+
+
+def test_the_hand_held_ready_reads_its_session_posture_before_contact():
+    user = make_user(0, 0, with_voice=False)
+    a = _frames_for(user, "wood_board", 0, "horizontal_overhand_grasp", seed=1, duration_s=30.0)
+    b = _frames_for(user, "hammer_10oz", 2, "horizontal_overhand_grasp", seed=2, duration_s=30.0)
+    c = _frames_for(user, "wood_board", 0, "vertical_pinch", seed=1, duration_s=30.0)
+    sa, sb, sc = (_ready_sensels(x.frames, x.timeline.contact_s) for x in (a, b, c))
+    assert len(sa) >= 5 and len(sc) >= 5  # the old generator read nothing before contact
+    jaccard = lambda x, y: len(x & y) / len(x | y)  # noqa: E731
+    assert jaccard(sa, sb) > 0.75  # same session: the glove buckles in the same places
+    assert jaccard(sa, sc) < 0.3  # another setting, another session: elsewhere
+    # Small next to a firm grip, and steady (the contact detector takes it as its baseline).
+    g = a.timeline.giver_release_s
+    pre = _psum(a.frames[: int((a.timeline.contact_s - 0.1) * 100)])
+    held = _psum(a.frames[int((g + 1) * 100) : int((g + 3) * 100)]).mean()
+    assert pre.mean() < 0.1 * held and pre.std() < 0.02 * held
+
+
+def test_contact_is_still_found_with_the_posture_reading(tiny_dir: Path):
+    from gripnet.pressure import contact_onset, pressure_sum
+
+    ds = DatasetFolder(tiny_dir)
+    errors = []
+    for row in ds:
+        rec = ds.load(row, audio=False)
+        found = contact_onset(pressure_sum(np.asarray(rec.frames), rec.layout), rec.fps)
+        assert found is not None
+        errors.append(abs(found - rec.meta["truth"]["contact_s"]))
+    assert max(errors) < 0.15
+
+
+def test_how_the_grip_builds_up_depends_on_the_setting():
+    user = make_user(0, 0, with_voice=False)
+    rng = np.random.default_rng(0)
+
+    def draws(setting: str) -> list:
+        spec = HandoverSpec(user, OBJECTS["wood_board"], 2, SETTINGS[setting], duration_s=30.0)
+        return [sample_force_params(rng, spec) for _ in range(200)]
+
+    under, over = draws("horizontal_underhand_grasp"), draws("horizontal_overhand_pinch")
+    share = lambda fs: np.mean([f.share_before for f in fs])  # noqa: E731
+    # An object lowered onto an upturned hand already rests on it before the giver lets go.
+    assert share(under) > share(over) + 0.25
+    for setting in SETTINGS:
+        bu = build_up(setting)
+        assert 0 < bu.share_before[0] < bu.share_before[1] < 1
+        assert 0 < bu.firm_up_frac[0] < bu.firm_up_frac[1] <= 1
+
+
+def test_synth_json_records_the_calibration(tiny_dir: Path):
+    from gripnet.catalog import PAPER_SVM_ACCURACY_PCT
+    from gripnet.synth import hand, handover, users
+    from gripnet.synth.generate import CALIBRATION_ID, GENERATOR_VERSION, SYNTH_FILE
+
+    info = json.loads((tiny_dir / SYNTH_FILE).read_text())
+    cal = info["calibration"]
+    assert cal["id"] == CALIBRATION_ID and info["generator"]["version"] == GENERATOR_VERSION
+    assert (
+        cal["targets_pct"]
+        == PAPER_SVM_ACCURACY_PCT
+        == {
+            "known": 98.52,
+            "location": 88.79,
+            "gesture": 74.22,
+        }
+    )
+    assert cal["tolerance_points"] == 3.0
+    assert cal["command"] == "gripnet-train experiment=paper_table4"
+    assert cal["measured_on"] == {"preset": "paper", "full": False, "seed": 0}
+    # The values are the generator's own, not a copy typed in by hand.
+    assert cal["calibrated"]["hand.FLEX_PSI"] == hand.FLEX_PSI
+    assert cal["calibrated"]["handover.PATCH_SHIFT_REL"] == handover.PATCH_SHIFT_REL
+    assert cal["calibrated"]["users.RECORDING_SHIFT_SD"] == users.RECORDING_SHIFT_SD
+    assert cal["physical"]["users.SESSION_SHIFT_SD"] == list(users.SESSION_SHIFT_SD)
+    assert set(cal["calibrated"]["hand.BUILD_UP.firm_up_frac"]) == set(SETTINGS)
+    assert "sessions" in info["users"][0]
 
 
 def test_other_layouts_work_and_unknown_region_names_are_refused():

@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from gripnet.atomic import write_json_atomic
-from gripnet.catalog import OBJECTS
+from gripnet.catalog import OBJECTS, PAPER_SVM_ACCURACY_PCT
 from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder
 from gripnet.errors import DatasetError
 from gripnet.recording import META_FILE, Recording
@@ -28,7 +28,7 @@ from gripnet.synth.handover import Glove, HandoverSpec, SensorModel, synth_recor
 from gripnet.synth.presets import PlannedRecording, Preset, get_preset
 from gripnet.synth.users import UserProfile, make_users
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 SYNTH_FILE = "synth.json"  # the generation's parameters, beside manifest.csv
 
 GLOVE_STREAM = 3
@@ -36,6 +36,55 @@ RECORDING_STREAM = 2
 
 T = TypeVar("T")
 Progress = bool | Callable[[Iterable[Any]], Iterable[Any]]
+
+
+# -- calibration -------------------------------------------------------------------------------
+# The variation between grip settings, sessions and recordings was calibrated so that the
+# paper's own protocol on the paper preset lands near the paper's figures (README, "Synthetic
+# data is synthetic"). No model setting was chosen on these figures: only the world.
+CALIBRATION_ID = "paper-table4-svm/2"
+CALIBRATION_COMMAND = "gripnet-train experiment=paper_table4"
+CALIBRATION_TOLERANCE_POINTS = 3.0
+
+
+def calibration_info() -> dict[str, Any]:
+    """The ``calibration`` block of ``synth.json``: what this generator was calibrated against.
+
+    Targets, the command and dataset they are measured with, and the values of the parameters
+    involved, read from the modules that use them. ``calibrated`` holds the parameters whose
+    values were searched against the targets; ``physical`` those set from the physical picture
+    (their docstrings say why) and kept at those values. Achieved figures are not here: they
+    exist only after a run (``scripts/calibrate_world.py``, README).
+    """
+    from gripnet.synth import hand, handover, users
+
+    def ranges(field: str) -> dict[str, list[float]]:
+        return {k: list(getattr(v, field)) for k, v in hand.BUILD_UP.items()}
+
+    return {
+        "id": CALIBRATION_ID,
+        "against": "paper Sections 5.2.1-5.2.2, Tables 4 and 6: SVM grip-state accuracy (%)",
+        "targets_pct": dict(PAPER_SVM_ACCURACY_PCT),
+        "tolerance_points": CALIBRATION_TOLERANCE_POINTS,
+        "command": CALIBRATION_COMMAND,
+        "measured_on": {"preset": "paper", "full": False, "seed": 0},
+        "calibrated": {
+            "hand.FLEX_PSI": hand.FLEX_PSI,
+            "handover.PATCH_SHIFT_REL": handover.PATCH_SHIFT_REL,
+            "users.RECORDING_SHIFT_SD": users.RECORDING_SHIFT_SD,
+            "hand.BUILD_UP.firm_up_frac": ranges("firm_up_frac"),
+            "users.GLOVE_FIT_SIGMA": users.GLOVE_FIT_SIGMA,
+            "hand.BUCKLES_PER_REGION": hand.BUCKLES_PER_REGION,
+        },
+        "physical": {
+            "hand.POSTURE_FLEX": {k: dict(v) for k, v in hand.POSTURE_FLEX.items()},
+            "hand.SITE_SCALE": hand.SITE_SCALE,
+            "users.SESSION_SHIFT_SD": list(users.SESSION_SHIFT_SD),
+            "handover.POSTURE_WOBBLE": handover.POSTURE_WOBBLE,
+            "hand.BUILD_UP.share_before": ranges("share_before"),
+            "hand.BUILD_UP.touch_scale": {k: v.touch_scale for k, v in hand.BUILD_UP.items()},
+        },
+    }
 
 
 def recording_seed(seed: int, cell: PlannedRecording) -> np.random.SeedSequence:
@@ -162,7 +211,8 @@ def generate_dataset(
     changes the audio only, never the frames. ``progress`` is True for a tqdm bar, False for
     none, or a function wrapping the iterable of recordings (the CLI passes its own).
     Every recording is written with :meth:`DatasetFolder.add`; ``synth.json`` records the
-    preset, seed, version, users and glove.
+    preset, seed, version, users (with their glove sessions), glove and the ``calibration``
+    block (:func:`calibration_info`).
     """
     seed = _check_seed(seed)
     plan = get_preset(preset, full=full) if isinstance(preset, str) else preset
@@ -218,5 +268,6 @@ def _synth_info(
             "dead_sensels": glove.layout.sensel_index[glove.dead].tolist(),
             "sensor": asdict(glove.sensor),
         },
+        "calibration": calibration_info(),
         "recordings": [c.rec_id for c in plan.recordings],
     }

@@ -14,6 +14,25 @@ Two things decide a glove pressure map in the paper's experiment (Sections 3.2.1
   harder than its middle); people add a safety margin over the slip limit and keep a habitual
   squeeze even for light objects. A larger grip diameter spreads the force over a larger
   contact area, lowering the pressure. :func:`grip_force` and :func:`contact_spread` model this.
+* the **sites** -- where on each pad the object presses (:func:`contact_sites`): the tip end
+  of the distal pads in a fingertip pinch, the thumb's side of the index in a key pinch, the
+  proximal half of the pads and the palm next to the fingers when an object is laid on an
+  upturned hand. The same region lights partly different sensels in different settings.
+* the **build-up** -- how the grip comes about before the giver lets go (:data:`BUILD_UP`): how
+  much of the load already rests on the hand, how heavily the first touch lands and how soon
+  the grip is closed. A hold/release contrast learnt on overhand settings (nothing on the hand
+  until the giver lets go) does not carry over to underhand ones (the object already lies on
+  the palm).
+* the **posture** -- the sensor is glued to a work glove, so a hand held ready in a grip
+  posture reads a few psi where the film buckles over the flexed joints, before and during the
+  contact (:data:`POSTURE_FLEX`, :func:`posture_reading`). Where it buckles depends on how the
+  glove folds on that hand in that session, so each glove session of each setting reads its
+  own pattern: a model that never saw a setting's session has never seen its ready hand. That
+  is what makes unseen gestures hard here, as on the paper's gloves (Section 5.2.2: lower
+  accuracy and early releases on unseen gestures; Table 5: releases predicted before contact).
+
+Which parameters were calibrated against the paper's Table 4 figures, and how, is recorded by
+:func:`gripnet.synth.generate.calibration_info` (``synth.json``) and in the README.
 
 Region names are read from the layout, never assumed: a region belongs to a finger when its name
 starts with one of :data:`gripnet.sensors.FINGERS` and ends with ``distal``/``middle``/``proximal``,
@@ -162,6 +181,215 @@ SETTING_LOADS: dict[str, dict[tuple[str, str], float]] = {
 }
 
 
+# -- contact sites ---------------------------------------------------------------------------
+# Where on each part of the hand the object presses, per setting, as (along, across) in units of
+# the region's half extent: along < 0 is towards the finger tip (for the palm: towards the
+# finger bases), across > 0 towards the thumb (the radial side). A fingertip pinch presses the
+# pulp at the very tip; a wrapped grasp the middle of each segment's palmar face; an object
+# lying on an upturned hand the proximal half of the pads and the palm next to the fingers; a
+# lateral (key) pinch of an upright object the radial side of the index finger. A 4 x 4-sensel
+# finger segment is small, so these sites decide which sensels a setting lights: the same
+# region read in another setting lights partly other sensels. The numbers are assumptions in
+# the spirit of Fig. 11, not measurements, chosen for the physical picture; their overall size
+# (:data:`SITE_SCALE`) was left at 1 (2.5 times larger sites barely change how well the paper's
+# SVM transfers between settings: it keys on how much presses, less on where).
+_S = dict[str, tuple[float, float]]
+
+# Keys: "<finger>_<segment>" overrides "<segment>" (any finger), then the palm parts.
+_SITES: dict[str, _S] = {
+    "horizontal_overhand_pinch": {
+        "distal": (-0.6, 0.0),
+        "middle": (0.5, 0.0),
+        "proximal": (0.0, 0.0),
+        "thumb_distal": (-0.5, -0.4),
+        "thumb_proximal": (0.4, -0.4),
+    },
+    "horizontal_overhand_grasp": {
+        "distal": (0.3, 0.0),
+        "middle": (0.0, 0.0),
+        "proximal": (0.3, 0.0),
+        "thumb_distal": (0.2, -0.2),
+        "thumb_proximal": (0.0, -0.3),
+        "palm_distal": (-0.6, 0.0),
+        "thenar": (-0.3, 0.0),
+        "hypothenar": (-0.3, 0.0),
+    },
+    "horizontal_underhand_pinch": {
+        "distal": (0.5, 0.0),
+        "middle": (-0.4, 0.0),
+        "proximal": (-0.4, 0.0),
+        "thumb_distal": (-0.3, -0.5),
+        "thumb_proximal": (0.2, -0.5),
+        "palm_distal": (-0.7, 0.0),
+        "thenar": (-0.5, 0.0),
+        "hypothenar": (-0.5, 0.0),
+    },
+    "horizontal_underhand_grasp": {
+        "distal": (0.4, 0.0),
+        "middle": (0.3, 0.0),
+        "proximal": (0.5, 0.0),
+        "thumb_distal": (0.4, -0.3),
+        "thumb_proximal": (0.4, -0.5),
+        "palm_distal": (0.3, 0.0),
+        "thenar": (0.3, 0.0),
+        "hypothenar": (0.3, 0.0),
+    },
+    "vertical_pinch": {
+        "distal": (0.2, 0.6),
+        "middle": (-0.3, 0.6),
+        "proximal": (0.0, 0.5),
+        "thumb_distal": (-0.3, -0.6),
+        "thumb_proximal": (0.0, -0.5),
+        "thenar": (-0.4, 0.4),
+    },
+    "vertical_grasp": {
+        # The weight pulls the skin of the wrapped fingers towards the little finger's side.
+        "distal": (0.0, -0.45),
+        "middle": (0.0, -0.45),
+        "proximal": (0.0, -0.4),
+        "thumb_distal": (0.0, -0.6),
+        "thumb_proximal": (0.3, -0.4),
+        "palm_distal": (0.0, -0.3),
+        "thenar": (0.0, -0.5),
+        "hypothenar": (0.0, -0.5),
+    },
+}
+
+# Overall size of the contact-site offsets (1: the table as written).
+SITE_SCALE = 1.0
+
+
+def _site(key: str, kind: RegionKind) -> tuple[float, float]:
+    table = _SITES[key]
+    return table.get(
+        f"{kind.part}_{kind.segment}", table.get(kind.part, table.get(kind.segment, (0.0, 0.0)))
+    )
+
+
+def contact_sites(
+    setting: GripSetting,
+    layout: SensorLayout,
+    *,
+    habitual_gesture: str | None = None,
+    habit_strength: float = 0.0,
+) -> dict[str, tuple[float, float]]:
+    """Where the object presses in each region of ``layout``: (rows, cols) sensels off its centre.
+
+    ``habitual_gesture`` / ``habit_strength`` blend in the sites of the user's habitual gesture
+    as :func:`region_weights` blends its pattern. Regions whose names say nothing about the hand
+    get no offset.
+    """
+    key = _setting_key(setting)
+    other = None
+    h = 0.0
+    if habitual_gesture is not None and habitual_gesture != setting.gesture and habit_strength > 0:
+        other = _setting_key(
+            GripSetting(setting.orientation, setting.hand_relation, habitual_gesture)
+        )
+        h = float(np.clip(habit_strength, 0.0, 1.0))
+    w = layout.shape[1]
+    out: dict[str, tuple[float, float]] = {}
+    for name, flat in layout.regions.items():
+        kind = region_kind(name)
+        if kind is None:
+            out[name] = (0.0, 0.0)
+            continue
+        a = np.asarray(_site(key, kind))
+        if other is not None:
+            a = (1 - h) * a + h * np.asarray(_site(other, kind))
+        cells = np.asarray(flat)
+        rows, cols = cells // w, cells % w
+        half = np.array([(rows.max() - rows.min()) / 2.0, (cols.max() - cols.min()) / 2.0])
+        off = SITE_SCALE * a * half
+        out[name] = (float(off[0]), float(off[1]))
+    return out
+
+
+# -- posture readings ----------------------------------------------------------------------
+# The sensor is glued to a work glove, so a hand held in a grip posture reads without touching
+# anything: where a joint flexes, the glove's fabric tightens and folds over it and the sensor
+# film buckles, and the buckled sensels read a psi or two. A receiver who has been told the
+# setting holds the hand ready in that posture while waiting for the object, and keeps it while
+# gripping. How far the joint under each kind of region is flexed (0 straight .. 1 fully bent):
+POSTURE_FLEX: dict[str, dict[str, float]] = {
+    # Tips curled onto the object from above: the finger joints bent, the palm flat.
+    "horizontal_overhand_pinch": {"distal": 0.6, "middle": 0.5, "proximal": 0.3, "palm": 0.0},
+    # The hand closing round the object from above: every finger joint and the palm crease.
+    "horizontal_overhand_grasp": {"distal": 0.5, "middle": 0.8, "proximal": 0.8, "palm": 0.5},
+    # Palm up, fingers nearly straight, the thumb ready on top.
+    "horizontal_underhand_pinch": {"distal": 0.2, "middle": 0.1, "proximal": 0.1, "palm": 0.1},
+    # Palm up and cupped.
+    "horizontal_underhand_grasp": {"distal": 0.2, "middle": 0.3, "proximal": 0.4, "palm": 0.7},
+    # Key pinch: thumb on the side of a curled index, the other fingers tucked into the palm.
+    "vertical_pinch": {"distal": 0.4, "middle": 0.9, "proximal": 0.9, "palm": 0.6},
+    # A fist round an upright tube.
+    "vertical_grasp": {"distal": 0.6, "middle": 0.9, "proximal": 0.7, "palm": 0.4},
+}
+# Reading (psi) of a buckled sensel under a fully flexed joint, for a glove of average fit: the
+# size of the posture reading, calibrated against the paper's unseen-gesture accuracy.
+FLEX_PSI = 1.5
+
+
+def posture_flexion(
+    setting: GripSetting,
+    layout: SensorLayout,
+    *,
+    habitual_gesture: str | None = None,
+    habit_strength: float = 0.0,
+) -> dict[str, float]:
+    """How bent the joint under each region of ``layout`` is in the setting's posture (0..1)."""
+    key = _setting_key(setting)
+    table = POSTURE_FLEX[key]
+    other = None
+    h = 0.0
+    if habitual_gesture is not None and habitual_gesture != setting.gesture and habit_strength > 0:
+        other = POSTURE_FLEX[
+            _setting_key(GripSetting(setting.orientation, setting.hand_relation, habitual_gesture))
+        ]
+        h = float(np.clip(habit_strength, 0.0, 1.0))
+    out: dict[str, float] = {}
+    for name in layout.regions:
+        kind = region_kind(name)
+        if kind is None:
+            out[name] = 0.0
+            continue
+        seg = kind.segment
+        v = table.get(seg, 0.0)
+        if other is not None:
+            v = (1 - h) * v + h * other.get(seg, 0.0)
+        out[name] = float(v)
+    return out
+
+
+BUCKLES_PER_REGION = 3.0  # buckled sensels in a region under a fully flexed joint, on average
+
+
+def posture_reading(
+    flex: Mapping[str, float], layout: SensorLayout, rng: np.random.Generator
+) -> np.ndarray:
+    """Psi per real sensel (layout order) that a glove reads with the hand held in a posture.
+
+    Where the film buckles over a flexed joint depends on how the glove folds on this hand in
+    this session, so the buckled sensels are drawn from ``rng`` (one stream per session): in each
+    region a Poisson number (more where the joint bends more) of random sensels, each reading
+    up to about :data:`FLEX_PSI` times the flexion.
+    """
+    pos = np.full(layout.shape[0] * layout.shape[1], -1, dtype=np.int64)
+    pos[layout.sensel_index] = np.arange(layout.n_sensels)
+    out = np.zeros(layout.n_sensels, dtype=np.float64)
+    for name, cells in layout.regions.items():
+        f = float(flex.get(name, 0.0))
+        if f <= 0:
+            continue
+        cells = np.asarray(cells)
+        k = min(len(cells), int(rng.poisson(BUCKLES_PER_REGION * f)))
+        if k == 0:
+            continue
+        chosen = rng.choice(cells, size=k, replace=False)
+        out[pos[chosen]] += FLEX_PSI * f * rng.uniform(0.5, 1.5, size=k)
+    return out
+
+
 @dataclass(frozen=True)
 class GripMechanics:
     """How a setting turns weight and torque into squeeze (see the module docstring).
@@ -192,6 +420,40 @@ MECHANICS: dict[str, GripMechanics] = {
     "vertical_pinch": GripMechanics(1.2, 0.035, 20.0, False, 90.0),
     "vertical_grasp": GripMechanics(1.0, 0.080, 42.0, False, 300.0),
 }
+
+
+@dataclass(frozen=True)
+class BuildUp:
+    """How the grip of a setting builds up before the giver lets go (ranges drawn per trial).
+
+    ``share_before``: part of the load the receiver carries while the giver still holds; an
+    object lowered onto an upturned hand already rests on it, one taken from above hangs from
+    the giver until they let go, and an upright object held by friction needs the squeeze
+    first. ``touch_scale``: the first touch relative to the user's light touch (an object set
+    down on a palm lands heavier than finger tips reaching for it). ``firm_up_frac``: fraction
+    of the wait after which the grip is fully closed (tips close at once, a wrapping hand
+    closes round the object progressively).
+    """
+
+    share_before: tuple[float, float]
+    touch_scale: float
+    firm_up_frac: tuple[float, float]
+
+
+BUILD_UP: dict[str, BuildUp] = {
+    "horizontal_overhand_pinch": BuildUp((0.15, 0.35), 0.8, (0.6, 0.95)),
+    "horizontal_overhand_grasp": BuildUp((0.2, 0.45), 1.0, (0.75, 1.0)),
+    "horizontal_underhand_pinch": BuildUp((0.45, 0.7), 1.4, (0.6, 0.95)),
+    "horizontal_underhand_grasp": BuildUp((0.55, 0.8), 1.6, (0.75, 1.0)),
+    "vertical_pinch": BuildUp((0.3, 0.5), 0.8, (0.6, 0.95)),
+    "vertical_grasp": BuildUp((0.3, 0.55), 1.0, (0.75, 1.0)),
+}
+
+
+def build_up(setting: GripSetting | str) -> BuildUp:
+    """The :class:`BuildUp` of a Table 2 setting."""
+    return BUILD_UP[_setting_key(setting)]
+
 
 # People grip about 1.5-2x harder than the slip limit (Westling & Johansson's safety margin).
 SAFETY_MARGIN = 1.8

@@ -16,9 +16,13 @@ The paper's method learns from how a receiver's grip changes across a handover (
 3. **Pattern**. The force is shared among the glove regions of the grip setting
    (:func:`gripnet.synth.hand.region_weights`); regions close in one after another while the
    grip firms up; each region's share drifts a little. Within a region the load lies on an
-   elliptical patch that sits a few sensels off the region's centre, differently in each trial
-   and after each regrip, and grows with the load (Hertz: area ~ F^(2/3)). Pressure is force
-   over area (Eq. 2), so the same force on a bigger patch reads lower.
+   elliptical patch at the setting's contact site (:func:`gripnet.synth.hand.contact_sites`),
+   moved by how the glove sits in the setting's session (:meth:`UserProfile.placement`) and a
+   little differently in each trial and after each regrip; it grows with the load (Hertz:
+   area ~ F^(2/3)). Pressure is force over area (Eq. 2), so the same force on a bigger patch
+   reads lower. The hand held ready in the setting's posture adds the few psi that the glove
+   reads where its film buckles in that session (:func:`gripnet.synth.hand.posture_reading`),
+   from the first frame on.
 4. **Sensor** (:class:`Glove`). Crosstalk between neighbouring sensels, a fixed sensitivity
    spread, a few dead sensels, multiplicative and additive noise, 1 psi quantisation and
    saturation; frames come out as whole psi in uint8.
@@ -44,13 +48,17 @@ from gripnet.errors import LayoutError
 from gripnet.recording import EVENT_KEYS, Recording
 from gripnet.sensors import SensorLayout, tekscan_4256e_52x46
 from gripnet.synth.hand import (
+    build_up,
+    contact_sites,
     contact_spread,
     engagement_order,
     grip_force,
+    posture_flexion,
+    posture_reading,
     region_weights,
     weights_array,
 )
-from gripnet.synth.users import UserProfile
+from gripnet.synth.users import RECORDING_SHIFT_SD, UserProfile
 
 PA_PER_PSI = 6894.757293168361
 # Sensel area of the Tekscan 4256E grip sensor: its ~350 sensels at a pitch of about 4 mm.
@@ -311,12 +319,13 @@ def sample_force_params(rng: np.random.Generator, spec: HandoverSpec) -> ForcePa
         hand_scale=spec.user.hand_scale,
     )
     base = gf.base_n * float(rng.lognormal(0.0, 0.08))
+    bu = build_up(spec.setting)
     return ForceParams(
         base_n=base,
         load_n=gf.load_n * float(rng.lognormal(0.0, 0.08)),
-        share_before=float(rng.uniform(0.25, 0.5)),
-        touch_n=base * spec.user.touch_fraction * float(rng.uniform(0.8, 1.25)),
-        firm_up_frac=float(rng.uniform(0.5, 1.0)),
+        share_before=float(rng.uniform(*bu.share_before)),
+        touch_n=base * spec.user.touch_fraction * bu.touch_scale * float(rng.uniform(0.8, 1.25)),
+        firm_up_frac=float(rng.uniform(*bu.firm_up_frac)),
         catch=float(rng.uniform(0.1, 0.3)),
         relax=float(rng.uniform(0.04, 0.15)),
         relax_tau_s=float(rng.uniform(6.0, 15.0)),
@@ -373,6 +382,11 @@ def grip_force_curve(
 # Width of a firm contact patch relative to its region's extent: a finger pad covers about half
 # of its 4 x 4-sensel segment, the palm a few square centimetres.
 PATCH_SIGMA = 0.6
+# How far (relative to its region's extent) a patch lands off its site from one recording to
+# the next: the object meets each pad a little differently every time.
+PATCH_SHIFT_REL = 0.3
+# How much each buckle of the glove's posture reading wobbles (relative, 0.5 s time constant).
+POSTURE_WOBBLE = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -501,14 +515,25 @@ def synth_frames(
     ref = (fp.base_n + fp.share_before * fp.load_n) * w
     alpha = np.clip(load / np.maximum(ref, 1e-9), 0.0, 1.0) ** (2.0 / 3.0)
 
-    # Hand placements: the trial's, then one more per regrip.
+    # Hand placements: the trial's, then one more per regrip. Each region's patch sits where the
+    # setting presses on that part of the hand (contact_sites), moved by how the glove sits in
+    # this setting's session and by how the hand took the object this time.
     size = contact_spread(spec.obj, spec.setting) * user.hand_scale
-    hand0 = np.asarray(user.glove_offset) + 0.4 * rng.standard_normal(2)
-    bases = [_patch_basis(rng, geo, n, hand_offset=hand0, size=size, shift_rel=0.45)]
+    sites = contact_sites(
+        spec.setting,
+        layout,
+        habitual_gesture=user.habitual_gesture,
+        habit_strength=user.habit_strength,
+    )
+    site = np.array([sites[nm] for nm in geo.names])
+    hand0 = np.asarray(user.placement(spec.setting)) + RECORDING_SHIFT_SD * rng.standard_normal(2)
+    bases = [
+        _patch_basis(rng, geo, n, hand_offset=hand0 + site, size=size, shift_rel=PATCH_SHIFT_REL)
+    ]
     pose_w = np.ones((n_t, 1))
     for rg in timeline.regrips:
         hand = hand0 + 0.3 * rng.standard_normal(2)
-        bases.append(_patch_basis(rng, geo, n, hand_offset=hand, size=size, shift_rel=0.25))
+        bases.append(_patch_basis(rng, geo, n, hand_offset=hand + site, size=size, shift_rel=0.25))
         switch = smoothstep((t - (rg.start_s + 0.4 * rg.duration_s)) / (0.2 * rg.duration_s))
         pose_w = np.concatenate([pose_w * (1.0 - switch)[:, None], switch[:, None]], axis=1)
 
@@ -522,6 +547,23 @@ def synth_frames(
     coef[:, :, 0, :] = (pose_w[:, :, None] * (load * (1.0 - alpha))[:, None, :]).astype(np.float32)
     coef[:, :, 1, :] = (pose_w[:, :, None] * (load * alpha)[:, None, :]).astype(np.float32)
     pressure = coef.reshape(n_t, -1) @ basis  # [T, n] psi
+
+    # The hand is held ready in the setting's posture from the first frame on: where the glove's
+    # film buckles over the flexed joints (the same places all session long) it reads without
+    # contact. The hand is never quite still, so each buckle presses a little more or less from
+    # moment to moment, independently of the others.
+    flex = posture_flexion(
+        spec.setting,
+        layout,
+        habitual_gesture=user.habitual_gesture,
+        habit_strength=user.habit_strength,
+    )
+    session_rng = np.random.default_rng(user.session(spec.setting).seed)
+    buckles = posture_reading(flex, layout, session_rng) * user.glove_fit
+    on = np.flatnonzero(buckles)
+    if on.size:
+        wobble = 1.0 + POSTURE_WOBBLE * ou_noise(rng, n_t, fps, 0.5, (on.size,))
+        pressure += ((buckles[on] * np.clip(wobble, 0.0, None)) @ xt[on]).astype(np.float32)
 
     read = glove.read(rng, pressure)
     frames = np.zeros((n_t, layout.shape[0] * layout.shape[1]), dtype=np.uint8)

@@ -12,6 +12,15 @@ The paper's split by user (and its per-user waiting times, Section 5.1: 1.343 s,
 * waiting time -- how long after the first touch the receiver says "okay": a lognormal per user
   whose mean is the paper's per-user mean (lognormal because waits are positive and skewed);
 * tremor, regrip habits and how lightly the first touch lands;
+* glove sessions -- each user records each Table 2 setting in a session of its own (the paper
+  does not say how its recordings were grouped; we assume by setting, every object and
+  location of a setting in a row). Between sessions the glove comes off and goes on again, so
+  the hand sits a little differently in it (:data:`SESSION_SHIFT_SD`) and the glove's film
+  buckles in other places over the flexed joints (:class:`GloveSession`); within a session
+  only the way the hand takes the object changes (:data:`RECORDING_SHIFT_SD`). An unseen grip
+  location is thus a recording of a known session, an unseen gesture one of an unseen session;
+* glove fit -- how tightly the one glove of a dataset sits on this hand, which scales what it
+  reads without contact;
 * voice -- the speaker of the spoken command (``gripnet.synth.audio.SpeakerVoice``) and the
   word they habitually say.
 
@@ -27,13 +36,42 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.catalog import GESTURES, PAPER_OVERALL_WAIT_MEAN_S, PAPER_USER_WAIT_MEAN_S
+from gripnet.catalog import (
+    GESTURES,
+    GRIP_SETTINGS,
+    PAPER_OVERALL_WAIT_MEAN_S,
+    PAPER_USER_WAIT_MEAN_S,
+    GripSetting,
+)
 
 # Entropy stream that user traits are drawn from (recordings and the glove use others).
 USER_STREAM = 1
 
 MIN_WAIT_S = 0.25  # faster than a human can perceive a grip and decide to speak
 MAX_WAIT_FACTOR = 3.0  # waits are capped at this multiple of a user's mean
+# How differently the glove sits on the hand after it was taken off and put on again (sensels,
+# rows and cols): the sensor is glued to the glove, not to the skin, so each session moves every
+# patch of the hand a little on the sensor.
+SESSION_SHIFT_SD = (0.8, 0.8)
+# Within a session the glove stays put: between its recordings the hand only takes the object a
+# little differently (sensels, both axes).
+RECORDING_SHIFT_SD = 0.25
+# Spread (sigma of the log) of how tightly the glove fits a hand, which scales its posture
+# readings (gripnet.synth.hand.posture_reading).
+GLOVE_FIT_SIGMA = 0.1
+
+
+@dataclass(frozen=True)
+class GloveSession:
+    """One session of a user: the glove put on, a run of recordings, the glove taken off.
+
+    ``offset`` (rows, cols sensels) is how the hand sat in the glove this time, on top of the
+    user's habitual :attr:`UserProfile.glove_offset`; ``seed`` draws where the glove's film
+    buckled over the flexed joints in this session (:func:`gripnet.synth.hand.posture_reading`).
+    """
+
+    offset: tuple[float, float]
+    seed: int
 
 
 @dataclass(frozen=True)
@@ -53,6 +91,9 @@ class UserProfile:
     regrip_per_min: float
     glove_offset: tuple[float, float]  # (rows, cols) sensels: how this hand sits in the glove
     touch_fraction: float  # first light touch, as a fraction of the firm habitual squeeze
+    glove_fit: float = 1.0  # how tightly the glove sits: scales its posture readings
+    # One per Table 2 setting, in GRIP_SETTINGS order; empty: one session for everything.
+    sessions: tuple[GloveSession, ...] = ()
     voice: Any = field(default=None, compare=False)  # gripnet.synth.audio.SpeakerVoice
     command_word: str | None = None  # the word this user habitually says ("okay", ...)
 
@@ -70,11 +111,26 @@ class UserProfile:
         wait = float(rng.lognormal(mu, self.wait_sigma))
         return float(np.clip(wait, MIN_WAIT_S, MAX_WAIT_FACTOR * self.wait_mean_s))
 
+    def session(self, setting: GripSetting) -> GloveSession:
+        """The session in which this user recorded ``setting``."""
+        if not self.sessions:
+            return GloveSession((0.0, 0.0), self.index)
+        return self.sessions[GRIP_SETTINGS.index(setting)]
+
+    def placement(self, setting: GripSetting) -> tuple[float, float]:
+        """Where this hand sits in the glove (sensels) in the session of ``setting``."""
+        dr, dc = self.session(setting).offset
+        return (float(self.glove_offset[0] + dr), float(self.glove_offset[1] + dc))
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready traits (for ``meta.json`` and the dataset's ``synth.json``)."""
         d = asdict(self)
         d.pop("voice")  # asdict recursed into it; re-added below in a JSON-safe form
         d["glove_offset"] = [round(float(x), 6) for x in self.glove_offset]
+        d["sessions"] = {
+            g.name: {"offset": [round(float(x), 6) for x in ses.offset], "seed": int(ses.seed)}
+            for g, ses in zip(GRIP_SETTINGS, self.sessions, strict=False)
+        }
         voice = self.voice
         if voice is not None:
             try:
@@ -133,6 +189,17 @@ def make_user(seed: int, index: int, *, with_voice: bool = True) -> UserProfile:
             float(rng.normal(0, 0.5)),
         ),
         touch_fraction=float(rng.uniform(0.08, 0.16)),
+        glove_fit=float(rng.lognormal(0.0, GLOVE_FIT_SIGMA)),
+        sessions=tuple(
+            GloveSession(
+                (
+                    float(rng.normal(0, SESSION_SHIFT_SD[0])),
+                    float(rng.normal(0, SESSION_SHIFT_SD[1])),
+                ),
+                int(rng.integers(0, 2**31)),
+            )
+            for _ in GRIP_SETTINGS
+        ),
     )
     if with_voice:
         from gripnet.synth.audio import WORDS, SpeakerVoice
