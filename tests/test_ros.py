@@ -86,7 +86,12 @@ def ros_env(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    """An SVM exported from 4 tiny synthetic recordings, and a held-out recording."""
+    """An SVM exported from 8 tiny synthetic recordings, and a held-out recording.
+
+    The held-out recording is a grip location the model did not see, in a setting (glove
+    session) it did: an unseen gesture is where the synthetic world makes the SVM release
+    before contact (calibrated against the paper's Table 4), not what this node test is about.
+    """
     sys.path.insert(0, os.path.dirname(__file__))
     from test_deploy import TRAINER, make_run
 
@@ -97,9 +102,8 @@ def exported(tmp_path_factory):
 
     base = tmp_path_factory.mktemp("ros_model")
     tiny = tiny_preset()
-    generate_dataset(
-        replace(tiny, recordings=tiny.recordings[::2]), base / "ds", seed=3, progress=False
-    )
+    train = tuple(r for r in tiny.recordings if r.location != tiny.recordings[1].location)
+    generate_dataset(replace(tiny, recordings=train), base / "ds", seed=3, progress=False)
     generate_dataset(
         replace(tiny, recordings=tiny.recordings[1:2]), base / "held", seed=3, progress=False
     )
