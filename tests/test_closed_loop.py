@@ -40,9 +40,13 @@ SETTINGS = {s.name: s for s in GRIP_SETTINGS}
 def test_synth_recording_is_byte_identical_to_the_generator_the_models_were_trained_on():
     """Closed-loop trials add to the generator; the open-loop training data must not change.
 
-    The digests are those of the generator before closed-loop trials existed. They change only
-    when the generator itself is deliberately recalibrated (then update them with it).
+    The digests are those of generator version 2 (the world calibrated against the paper's
+    Table 4). They change only when the generator itself is deliberately recalibrated (then
+    update them, and the generator version, with it).
     """
+    from gripnet.synth.generate import GENERATOR_VERSION
+
+    assert GENERATOR_VERSION == "2"
     preset = tiny_preset()
     cell = preset.recordings[0]
     rec = make_recording(preset, cell, 5, users=make_users(5, preset.n_users), glove=make_glove(5))
@@ -53,9 +57,9 @@ def test_synth_recording_is_byte_identical_to_the_generator_the_models_were_trai
         "meta": hashlib.sha256(json.dumps(rec.meta, sort_keys=True).encode()).hexdigest(),
     }
     assert digest == {
-        "frames": "ca892069f1000be59de63eec7564337066c35c72cbae46d57c49fb47339e7e21",
+        "frames": "26cebecc89748cd89f0f4384169df4a4675e7240a2f4e1bc02c81d020fbf3a23",
         "audio": "84cad994508f560e7781add18bc233704881aab68ec50736af4968263964159e",
-        "meta": "8be55e8d74d4ca90e1e35e5fb727882459e09421c890aa5e1a65e39befa3e39a",
+        "meta": "a4825d5a5f598fa0948965e5db9d7ec79e29fba8db41c37a543db2cbb0cf2c17",
     }
 
 
