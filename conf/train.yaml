@@ -21,6 +21,8 @@ eval:
   calibration:              # threshold_on=inner
     max_groups: 4           # at most this many inner folds per fold (seeded choice; null: every one)
     min_threshold: 0.0      # never choose a threshold below this
+    group_by: location      # inner folds leave out one training location | split: one value of the column the split holds out (a gesture fold: one training gesture)
+    k_candidates: null      # e.g. [2, 4, 8]: choose policy.k_consecutive with the threshold, on the same replays (most successes within the cap); null: keep policy.k_consecutive
   time_subsample: 1         # evaluate every n-th test frame (1: all of them)
   policy:                   # the controller's release policy, replayed for release timing
     period_s: 0.25          # decide every 0.25 s (Table 3)

@@ -248,6 +248,7 @@ def _calibrate_fold(
             cap=cap,
             config=calibration_config(ev),
             seed=seed + int(fold.index),
+            split_held_out=plan.split.params.get("held_out"),
         )
     # Frame-level splits: a recording is on both sides of the fold, so no replay is held out;
     # the threshold comes from the fold's (guarded) validation frames.
@@ -378,7 +379,14 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
         calibration_s = time.perf_counter() - t0
         threshold = cal.threshold
         res, p, rel = _evaluate_fold(
-            clf, index, test, threshold, policy, timing, users_col[test.rec], plan.handovers
+            clf,
+            index,
+            test,
+            threshold,
+            cal.policy(policy),
+            timing,
+            users_col[test.rec],
+            plan.handovers,
         )
         for r in rel:
             r["fold_name"] = fold.name

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -23,7 +23,8 @@ from gripnet.evaluation.calibration import (
     inner_groups,
     threshold_for_cap,
 )
-from gripnet.evaluation.timing import TimingConfig, decision_frames
+from gripnet.evaluation.events import EVENT_OUTCOMES
+from gripnet.evaluation.timing import TimingConfig, decision_frames, replay_release
 
 log = logging.getLogger(__name__)
 
@@ -74,12 +75,20 @@ def replay_probs(clf: Any, index: Any, pos: int, period_s: float) -> tuple[np.nd
 
 @dataclass
 class Calibration:
-    """The chosen threshold and the replays that chose it."""
+    """The chosen threshold (and policy ``k``) and the replays that chose them."""
 
     threshold: float
-    method: str  # location | recording | outside | val | none
+    method: str  # location (or the inner folds' column) | recording | outside | val | none
     replays: list[dict[str, Any]] = field(default_factory=list)
     note: str | None = None
+    # Chosen from eval.calibration.k_candidates (None: eval.policy.k_consecutive, not tuned).
+    k_consecutive: int | None = None
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+
+    def policy(self, base: PolicyConfig) -> PolicyConfig:
+        """``base`` with the calibrated threshold and (where tuned) ``k``."""
+        k = base.k_consecutive if self.k_consecutive is None else self.k_consecutive
+        return replace(base, threshold=self.threshold, k_consecutive=k)
 
     def to_dict(self) -> dict[str, Any]:
         early = [r["early_threshold"] for r in self.replays]
@@ -92,6 +101,11 @@ class Calibration:
             "inner_folds": sorted({r["inner_fold"] for r in self.replays}),
             "replays": self.replays,
             **({"note": self.note} if self.note else {}),
+            **(
+                {"k_consecutive": self.k_consecutive, "k_candidates": self.candidates}
+                if self.k_consecutive is not None
+                else {}
+            ),
         }
 
 
@@ -108,17 +122,23 @@ def calibrate_threshold(
     cap: float,
     config: CalibrationConfig,
     seed: int = 0,
+    split_held_out: str | None = None,
 ) -> Calibration:
     """Grouped inner validation on whole-recording replays (see the module docstring).
 
     ``refit(held_out_ids)`` returns a model fitted on the training side without those
     recordings (None where too little is left to fit); ``fitted`` is the model on the whole
     training side (replayed on ``outside_ids`` when no inner fold is possible). Recordings
-    excluded from timing are not replayed.
+    excluded from timing are not replayed. ``split_held_out`` is the column the run's split
+    holds out (``config.group_by=split`` groups by it). With ``config.k_candidates`` each ``k`` gets its
+    capped threshold on the same replays, and the one whose replays succeed most often wins.
     """
-    locations = [index.recordings[index.position(r)].column("location") for r in train_ids]
-    method, groups = inner_groups(train_ids, locations, max_groups=config.max_groups, seed=seed)
-    replays: list[dict[str, Any]] = []
+    column = config.column(split_held_out)
+    values = [index.recordings[index.position(r)].column(column) for r in train_ids]
+    method, groups = inner_groups(
+        train_ids, values, max_groups=config.max_groups, seed=seed, column=column
+    )
+    traces: list[_Trace] = []
     skipped: list[str] = []
     for g in groups:
         ids = [r for r in g if handovers[r].excluded is None]
@@ -126,48 +146,105 @@ def calibrate_threshold(
         if model is None:
             skipped.append(",".join(g))
             continue
-        replays += _replays(model, index, ids, ",".join(g), handovers, policy, timing)
-    if not replays:
+        traces += _traces(model, index, ids, ",".join(g), handovers, policy.period_s)
+    if not traces:
         # No inner fold (one training recording) or none could be fitted: the whole-side model
         # on the recordings outside the fold.
         ids = [r for r in outside_ids if handovers[r].excluded is None]
-        replays = _replays(fitted, index, ids, "outside", handovers, policy, timing)
+        traces = _traces(fitted, index, ids, "outside", handovers, policy.period_s)
         method = "outside"
     note = (
         f"inner folds left out for lack of training data without them: {', '.join(skipped)}"
         if skipped
         else None
     )
-    if not replays:
+    if not traces:
         return Calibration(
             max(0.5, config.min_threshold),
             "none",
             note="no recording to calibrate on (no inner fold and none outside the fold): 0.5",
         )
-    values = [-math.inf if r["early_threshold"] is None else r["early_threshold"] for r in replays]
-    thr = threshold_for_cap(values, cap, floor=config.min_threshold)
-    return Calibration(float(thr), method, replays, note=note)
+    if config.k_candidates is None:
+        thr, replays = _capped(traces, policy, timing, cap, config.min_threshold)
+        return Calibration(thr, method, replays, note=note)
+    candidates = []
+    for k in config.k_candidates:
+        pk = replace(policy, k_consecutive=k)
+        thr, replays = _capped(traces, pk, timing, cap, config.min_threshold)
+        outcomes = [_outcome(tr, replace(pk, threshold=thr), timing) for tr in traces]
+        rates = {o: outcomes.count(o) / len(outcomes) for o in EVENT_OUTCOMES}
+        candidates.append({"k": k, "threshold": thr, "rates": rates, "_replays": replays})
+    # Most successes; then fewest early; then the smaller k (it answers sooner).
+    best = max(candidates, key=lambda c: (c["rates"]["success"], -c["rates"]["early"], -c["k"]))
+    return Calibration(
+        best["threshold"],
+        method,
+        best["_replays"],
+        note=note,
+        k_consecutive=int(best["k"]),
+        candidates=[{k: v for k, v in c.items() if k != "_replays"} for c in candidates],
+    )
 
 
-def _replays(
+@dataclass(frozen=True)
+class _Trace:
+    recording: str
+    inner_fold: str
+    times_s: np.ndarray
+    p_release: np.ndarray
+    handover: Handover
+
+
+def _traces(
     model: Any,
     index: Any,
     ids: Sequence[str],
     name: str,
     handovers: Mapping[str, Handover],
-    policy: PolicyConfig,
-    timing: TimingConfig,
-) -> list[dict[str, Any]]:
-    """Each recording of ``ids`` replayed by ``model``, reduced to its early threshold."""
+    period_s: float,
+) -> list[_Trace]:
+    """Each recording of ``ids`` replayed by ``model``: its decision times and P(release)."""
     out = []
     for rid in ids:
-        ho = handovers[rid]
-        t, p = replay_probs(model, index, index.position(rid), policy.period_s)
-        e = early_threshold(
-            t, p, ready_s=ho.ready_s, contact_s=ho.contact_s, policy=policy, events=timing.events
-        )
-        out.append({"recording": rid, "inner_fold": name, "early_threshold": _finite(e)})
+        t, p = replay_probs(model, index, index.position(rid), period_s)
+        out.append(_Trace(rid, name, t, p, handovers[rid]))
     return out
+
+
+def _capped(
+    traces: Sequence[_Trace],
+    policy: PolicyConfig,
+    timing: TimingConfig,
+    cap: float,
+    floor: float,
+) -> tuple[float, list[dict[str, Any]]]:
+    """The lowest threshold within ``cap`` under ``policy`` and each replay's early threshold."""
+    replays = []
+    for tr in traces:
+        e = early_threshold(
+            tr.times_s,
+            tr.p_release,
+            ready_s=tr.handover.ready_s,
+            contact_s=tr.handover.contact_s,
+            policy=policy,
+            events=timing.events,
+        )
+        replays.append(
+            {"recording": tr.recording, "inner_fold": tr.inner_fold, "early_threshold": _finite(e)}
+        )
+    values = [-math.inf if r["early_threshold"] is None else r["early_threshold"] for r in replays]
+    return float(threshold_for_cap(values, cap, floor=floor)), replays
+
+
+def _outcome(tr: _Trace, policy: PolicyConfig, timing: TimingConfig) -> str:
+    return replay_release(
+        tr.times_s,
+        tr.p_release,
+        release_s=tr.handover.ready_s,
+        contact_s=tr.handover.contact_s,
+        policy=policy,
+        timing=timing,
+    ).event
 
 
 def make_refit(

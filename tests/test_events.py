@@ -240,3 +240,133 @@ def test_not_yet_useful_names_the_rates_and_stays_quiet_for_a_useful_or_unmeasur
     assert msg and "svm" in msg and "25.0 %" in msg and "no release 70.0 %" in msg
     assert not_yet_useful("svm", 0.5, 0.5, 0.0) is None
     assert not_yet_useful("svm", float("nan"), float("nan"), float("nan")) is None
+
+
+class _TraceIndex:
+    """Recordings of 20 s at 4 frames/s (one decision a frame) whose P(release) is given."""
+
+    class Rec:
+        fps, n_frames = 4.0, 80
+
+        def __init__(self, rid: str, location: int) -> None:
+            self.id, self.location = rid, location
+
+        def column(self, name: str) -> int:
+            assert name == "location"
+            return self.location
+
+    def __init__(self, traces: dict[str, np.ndarray]) -> None:
+        self.traces = traces
+        self.recordings = [self.Rec(r, i // 2) for i, r in enumerate(traces)]
+
+    def position(self, rid: str) -> int:
+        return [r.id for r in self.recordings].index(rid)
+
+
+class _TraceModel:
+    def __init__(self, index: _TraceIndex) -> None:
+        self.index = index
+
+    def predict_frames(self, index, pos, idx):
+        return self.index.traces[index.recordings[pos].id][idx]
+
+
+def _spiky_traces(n: int = 10) -> dict[str, np.ndarray]:
+    """Low before ``ready`` (10 s) but for a two-decision spike to 0.95; 0.8 from ``ready`` on."""
+    out = {}
+    for i in range(n):
+        p = np.full(80, 0.1)
+        p[12 + i : 14 + i] = 0.95
+        p[40:] = 0.8
+        out[f"r{i}"] = p
+    return out
+
+
+def test_calibration_chooses_k_with_the_threshold_on_the_same_replays():
+    """A spike of two decisions before ``ready`` forces k = 2 to a threshold no release reaches;
+    k = 4 ignores it and releases 0.75 s after ready; k = 8 would be late."""
+    from gripnet.evaluation.calibration import CalibrationConfig
+    from gripnet.replays import Handover, calibrate_threshold
+
+    index = _TraceIndex(_spiky_traces())
+    model = _TraceModel(index)
+    ids = [r.id for r in index.recordings]
+    common = dict(
+        train_ids=ids,
+        fitted=model,
+        refit=lambda held_out: model,
+        outside_ids=[],
+        handovers={r: Handover(10.0, 2.0) for r in ids},
+        policy=PolicyConfig(k_consecutive=2),
+        timing=TimingConfig(),
+        cap=0.0,
+    )
+    fixed = calibrate_threshold(index, config=CalibrationConfig(), **common)
+    assert fixed.k_consecutive is None and fixed.threshold > 0.95
+    assert "k_consecutive" not in fixed.to_dict()
+    tuned = calibrate_threshold(index, config=CalibrationConfig(k_candidates=[8, 2, 4]), **common)
+    assert tuned.method == "location" and tuned.k_consecutive == 4
+    assert 0.1 < tuned.threshold <= 0.8
+    by_k = {c["k"]: c["rates"] for c in tuned.to_dict()["k_candidates"]}
+    assert by_k[2]["no_release"] == 1.0 and by_k[4]["success"] == 1.0 and by_k[8]["late"] == 1.0
+    assert all(r["early"] == 0.0 for r in by_k.values())
+    pol = tuned.policy(PolicyConfig(k_consecutive=2, min_wait_s=0.5))
+    assert (pol.k_consecutive, pol.threshold, pol.min_wait_s) == (4, tuned.threshold, 0.5)
+
+
+@pytest.mark.parametrize("bad", [[], [0], [2, -1], [2.5], [True]])
+def test_k_candidates_must_be_positive_integers(bad):
+    from gripnet.evaluation.calibration import CalibrationConfig
+
+    with pytest.raises(ValueError, match="eval.calibration.k_candidates"):
+        CalibrationConfig(k_candidates=bad)
+
+
+@pytest.mark.slow
+def test_tuned_k_reaches_the_test_replays_and_the_exported_policy(labelled_dataset, tmp_path):
+    """The k chosen with the threshold is the k the fold's test replays and the export use."""
+    import json
+
+    from gripnet.deploy.export import export_model
+    from gripnet.experiment import run_experiment
+    from tests.test_train import _cfg
+
+    cfg = _cfg(
+        labelled_dataset,
+        [
+            "model=random_forest",
+            "split=gesture",
+            "eval.calibration.k_candidates=[1,3]",
+            "eval.calibration.group_by=split",
+        ],
+    )
+    run = tmp_path / "run"
+    m = run_experiment(cfg, run)
+    for fold in m["folds"]:
+        cal = fold["calibration"]
+        assert cal["k_consecutive"] in (1, 3) and [c["k"] for c in cal["k_candidates"]] == [1, 3]
+        # gesture folds of this set train on one gesture: no inner fold by gesture, so one
+        # training recording is left out in turn
+        assert cal["method"] in ("setting", "recording", "outside")
+    saved = (run / "config.yaml").read_text()
+    assert "k_candidates" in saved
+    exp = export_model(run, tmp_path / "model", versioned=False)
+    cal = exp.manifest["validation"]["calibration"]
+    assert exp.manifest["policy"]["k_consecutive"] == cal["k_consecutive"]
+    assert exp.manifest["threshold"] == cal["threshold"]
+    json.dumps(exp.manifest)  # the manifest stays plain JSON
+
+
+def test_inner_groups_by_the_split_column_and_the_held_out_column_of_each_kind():
+    from gripnet.data.splits import held_out_column
+    from gripnet.evaluation.calibration import CalibrationConfig
+
+    m, g = inner_groups(["a", "b", "c"], ["pinch", "grasp", "pinch"], column="setting")
+    assert m == "setting" and g == [["b"], ["a", "c"]]
+    assert CalibrationConfig().column("setting") == "location"
+    assert CalibrationConfig(group_by="split").column("setting") == "setting"
+    assert CalibrationConfig(group_by="split").column(None) == "location"
+    assert held_out_column("gesture") == "setting" and held_out_column("location") == "location"
+    assert held_out_column("group", "object") == "object" and held_out_column("known") is None
+    with pytest.raises(ValueError, match="group_by must be one of location, split"):
+        CalibrationConfig(group_by="gesture")

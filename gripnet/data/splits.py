@@ -65,6 +65,15 @@ GROUP_KIND = "group"
 SPLIT_KINDS = (*FRAME_KINDS, *LEAVE_ONE_OUT, GROUP_KIND)
 GROUP_COLUMNS = tuple(c for c in RECORDING_COLUMNS if c != "recording")
 
+
+def held_out_column(kind: str, column: str | None = None) -> str | None:
+    """The manifest column a split of ``kind`` holds out (``column``: a ``group`` split's);
+    None for the frame-level kinds."""
+    if kind in LEAVE_ONE_OUT:
+        return LEAVE_ONE_OUT[kind][0]
+    return column if kind == GROUP_KIND else None
+
+
 # Fold codes in a recording's ``codes`` string; ``-`` marks a frame in no fold (label -1).
 _CODES = "0123456789abcdefghijklmnopqrstuvwxyz"
 _NONE = "-"

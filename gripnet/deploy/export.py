@@ -250,6 +250,7 @@ def _calibrate_scope(
     seed: int,
 ) -> Any:
     """The deployed threshold by the rule the run's folds used (``eval.threshold_on=inner``)."""
+    from gripnet.data.splits import held_out_column
     from gripnet.experiment import calibration_config, policy_config, timing_config
     from gripnet.recording import read_meta
     from gripnet.replays import calibrate_threshold, handover_of, make_refit, side_ids
@@ -275,6 +276,7 @@ def _calibrate_scope(
         cap=float(ev.max_early_release),
         config=calibration_config(ev),
         seed=seed,
+        split_held_out=held_out_column(str(cfg.split.kind), cfg.split.get("column")),
     )
 
 
@@ -345,9 +347,10 @@ def export_model(
     validation: dict[str, Any] = {"recordings": [index.recordings[p].id for p in val_recs]}
     # Runs from before eval.threshold_on chose their threshold on validation frames.
     mode = str(cfg.eval.get("threshold_on", "val"))
+    tuned_k: int | None = None
     if mode == "inner":
         cal = _calibrate_scope(cfg, clf, index, data_path, train, val, trainer_cfg, seed)
-        threshold = cal.threshold
+        threshold, tuned_k = cal.threshold, cal.k_consecutive
         chosen_on = (
             f"whole-recording replays of the export's scope ({cal.method} left out in turn), "
             "pooled per-handover early-release rate within the cap"
@@ -366,6 +369,9 @@ def export_model(
         threshold = 0.5
         chosen_on = "nothing (one recording in scope)"
         validation["note"] = "one recording in scope: no validation part, threshold 0.5"
+    policy = OmegaConf.to_container(cfg.eval.policy, resolve=True)
+    if tuned_k is not None:
+        policy["k_consecutive"] = tuned_k  # chosen with the threshold, on the same replays
     span = window_span(spec.k, spec.stride)
     check = _spans(index, val if val is not None and len(val) else train, span, 256)
     reference = clf.predict_proba(check[:, :: spec.stride])
@@ -412,7 +418,7 @@ def export_model(
             "qualified": qualified,
             "qualified_reason": qualified_reason,
             "safety_gate": _gate_record(metrics, cap),
-            "policy": OmegaConf.to_container(cfg.eval.policy, resolve=True),
+            "policy": policy,
             "class_names": list(CLASS_NAMES),
             "training_data": {
                 "dataset": str(data_path.resolve()),

@@ -33,6 +33,10 @@ from gripnet.control.policy import PolicyConfig
 from gripnet.evaluation.events import EventConfig
 
 INNER_METHODS = ("location", "recording", "outside", "none")
+#: ``eval.calibration.group_by``: leave one training ``location`` out (the default), or one
+#: value of the column the run's split holds out (``split``: a gesture fold's inner folds
+#: leave one training gesture out, so calibration meets the kind of change the test meets).
+GROUP_BY = ("location", "split")
 
 
 @dataclass(frozen=True)
@@ -41,10 +45,32 @@ class CalibrationConfig:
 
     max_groups: int | None = None  # at most this many inner folds (seeded choice); None: all
     min_threshold: float = 0.0  # never deploy a threshold below this
+    # The policy's k is chosen with the threshold from these on the same replays (None: keep
+    # eval.policy.k_consecutive).
+    k_candidates: tuple[int, ...] | None = None
+    group_by: str = "location"
 
     def __post_init__(self) -> None:
+        if self.group_by not in GROUP_BY:
+            raise ValueError(
+                f"eval.calibration.group_by must be one of {', '.join(GROUP_BY)}, "
+                f"got {self.group_by!r}"
+            )
         if self.max_groups is not None and self.max_groups < 1:
             raise ValueError(f"eval.calibration.max_groups must be >= 1, got {self.max_groups}")
+        if self.k_candidates is not None:
+            ks = tuple(self.k_candidates)
+            if not ks or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 for k in ks):
+                raise ValueError(
+                    "eval.calibration.k_candidates must be null or a non-empty list of integers "
+                    f">= 1, got {list(ks)}"
+                )
+            object.__setattr__(self, "k_candidates", tuple(sorted(set(ks))))
+
+    def column(self, split_held_out: str | None) -> str:
+        """The manifest column inner folds leave out, for a split holding out ``split_held_out``
+        (None: a split that holds out no column; then ``location``)."""
+        return split_held_out if self.group_by == "split" and split_held_out else "location"
         if not (0.0 <= self.min_threshold <= 1.0):
             raise ValueError(
                 f"eval.calibration.min_threshold must be in [0, 1], got {self.min_threshold}"
@@ -105,23 +131,25 @@ def threshold_for_cap(early: Sequence[float], cap: float, *, floor: float = 0.0)
 
 def inner_groups(
     train_ids: Sequence[str],
-    locations: Sequence[object],
+    values: Sequence[object],
     *,
     max_groups: int | None = None,
     seed: int = 0,
+    column: str = "location",
 ) -> tuple[str, list[list[str]]]:
     """The inner folds of a training side: ``(method, [held-out recording ids per fold])``.
 
-    ``locations`` holds each training recording's location (aligned with ``train_ids``).
-    ``method`` is ``location``, ``recording`` or ``outside`` (no inner fold is possible: the
-    caller replays recordings outside the fold). ``max_groups`` keeps a seeded subset.
+    ``values`` holds each training recording's ``column`` value (aligned with ``train_ids``).
+    ``method`` is ``column`` (one value left out in turn, where there are two or more),
+    ``recording`` or ``outside`` (no inner fold is possible: the caller replays recordings
+    outside the fold). ``max_groups`` keeps a seeded subset.
     """
     ids = list(train_ids)
-    by_loc: dict[str, list[str]] = {}
-    for rid, loc in zip(ids, locations, strict=True):
-        by_loc.setdefault(str(loc), []).append(rid)
-    if len(by_loc) >= 2:
-        method, groups = "location", [by_loc[k] for k in sorted(by_loc)]
+    by_value: dict[str, list[str]] = {}
+    for rid, v in zip(ids, values, strict=True):
+        by_value.setdefault(str(v), []).append(rid)
+    if len(by_value) >= 2:
+        method, groups = column, [by_value[k] for k in sorted(by_value)]
     elif len(ids) >= 2:
         method, groups = "recording", [[r] for r in sorted(ids)]
     else:
