@@ -38,7 +38,7 @@ def glove_movie(seed=0, n=140, fps=7.0, shape=(32, 32), n_sensels=548, release_a
 
 
 def test_read_frames_npy_npz_mat(tmp_path):
-    x, mask, _ = glove_movie(n=10)
+    x, mask, _ = glove_movie()
     np.save(tmp_path / "a.npy", x)
     np.savez(tmp_path / "one.npz", frames=x)
     np.savez(tmp_path / "two.npz", frames=x, other=x[:2])
@@ -52,10 +52,12 @@ def test_read_frames_npy_npz_mat(tmp_path):
         np.testing.assert_array_equal(read_frames(tmp_path / path, key), x)
     with pytest.raises(RecordingError, match="holds 2 arrays .*--key"):
         read_frames(tmp_path / "two.npz")
-    with pytest.raises(RecordingError, match="no variable 'x'; it holds fps, movie"):
+    with pytest.raises(
+        RecordingError, match=r"no variable 'x'; it holds fps \[1, 1\] float64, movie"
+    ):
         read_frames(tmp_path / "m.mat", "x")
     np.save(tmp_path / "flat.npy", x[0])
-    with pytest.raises(RecordingError, match=r"expected frames \[T, rows, cols\]"):
+    with pytest.raises(RecordingError, match=r"expected frames \[T, rows, cols\] \(or name"):
         read_frames(tmp_path / "flat.npy")
     (tmp_path / "x.txt").write_text("1 2 3")
     with pytest.raises(RecordingError, match="unknown array file type"):
@@ -65,6 +67,128 @@ def test_read_frames_npy_npz_mat(tmp_path):
         read_frames(tmp_path / "bad.npy")
     np.testing.assert_array_equal(default_mask(x), mask)
     assert default_mask(np.zeros((3, 2, 2))).all()
+
+
+def test_an_implausible_or_ambiguous_shape_is_refused_with_its_readings(tmp_path):
+    """A pad stored [rows, T, cols] read as [T, rows, cols] is a few frames of a huge grid."""
+    pad = np.random.default_rng(0).gamma(2.0, 1.0, (45, 450, 52)).astype(np.float32)
+    scipy.io.savemat(tmp_path / "pad.mat", {"pad": pad})
+    with pytest.raises(RecordingError) as err:
+        read_frames(tmp_path / "pad.mat", fps=50)
+    msg = str(err.value)
+    assert msg.startswith(f"{tmp_path / 'pad.mat'}: shape [45, 450, 52]") and "--axes" in msg
+    assert "--axes time,rows,cols: 45 frames of 450x52, 0.90 s at 50 Hz (implausible)" in msg
+    assert "--axes rows,time,cols: 450 frames of 45x52, 9.00 s at 50 Hz;" in msg
+    got = read_frames(tmp_path / "pad.mat", axes="rows,time,cols", fps=50)
+    np.testing.assert_array_equal(got, pad.transpose(1, 0, 2))
+    cube = np.ones((100, 100, 100), np.uint8)  # every axis could be time
+    np.save(tmp_path / "cube.npy", cube)
+    with pytest.raises(RecordingError, match="time axis is ambiguous"):
+        read_frames(tmp_path / "cube.npy", fps=50)
+    short = np.ones((50, 6, 5), np.float32)  # 0.5 s at 100 Hz
+    np.save(tmp_path / "short.npy", short)
+    with pytest.raises(RecordingError, match="under 1 s at 100 Hz"):
+        read_frames(tmp_path / "short.npy", fps=100)
+    assert read_frames(tmp_path / "short.npy", axes="time,rows,cols", fps=100).shape == (50, 6, 5)
+    with pytest.raises(RecordingError, match="time, rows and cols once each"):
+        read_frames(tmp_path / "short.npy", axes="rows,rows,time")
+
+
+def knee_movie(n=400):
+    """An I-Scan-like knee sensor [rows, cols, T] = (22, 34, n) with NaN outside the sensor."""
+    x = np.random.default_rng(1).gamma(2.0, 1.0, (22, 34, n))
+    outside = np.zeros((22, 34), bool)
+    outside[:3, :5] = True
+    outside[-2:, -4:] = True
+    x[outside] = np.nan
+    x[5, 6, :] = 0.0  # a real sensel that never reads: still part of the sensor
+    return x, ~outside
+
+
+def test_dotted_keys_reach_into_structs_groups_and_nested_npz(tmp_path):
+    import h5py
+
+    x, _ = knee_movie()
+    scipy.io.savemat(tmp_path / "v7.mat", {"data_a": {"sensel": x, "fps": 100.0}, "header": "x"})
+    np.savez(tmp_path / "n.npz", **{"data_a/sensel": x, "data_a/fps": np.array(100.0)})
+    with h5py.File(tmp_path / "g.h5", "w") as f:
+        f.create_group("data_a").create_dataset("sensel", data=x)
+    # MATLAB v7.3: HDF5 behind a 512-byte MATLAB header, arrays stored column-major
+    with h5py.File(tmp_path / "v73.mat", "w", userblock_size=512) as f:
+        f.create_group("data_a").create_dataset("sensel", data=x.T)
+    with open(tmp_path / "v73.mat", "r+b") as fh:
+        fh.write(b"MATLAB 7.3 MAT-file".ljust(116) + bytes(8) + b"\x00\x02IM")
+    for name in ("v7.mat", "n.npz", "g.h5", "v73.mat"):
+        for key in ("data_a.sensel", "data_a/sensel"):
+            got = read_frames(tmp_path / name, key, axes="rows,cols,time", fps=100)
+            np.testing.assert_array_equal(got, x.transpose(2, 0, 1), err_msg=name)
+    with pytest.raises(
+        RecordingError, match=r"v7.mat: no variable 'sensel'; did you mean --key data_a.sensel\?"
+    ):
+        read_frames(tmp_path / "v7.mat", "sensel")
+    with pytest.raises(RecordingError) as err:
+        read_frames(tmp_path / "v7.mat", "data_a")
+    assert (
+        "'data_a' is a struct or group: name one of its arrays (data_a.fps, data_a.sensel)"
+        in str(err.value)
+    )
+    assert "data_a.sensel [22, 34, 400] float64" in str(err.value)
+    with pytest.raises(RecordingError, match=r"holds 2 arrays .*data_a.fps.*--key"):
+        read_frames(tmp_path / "n.npz")
+
+
+def test_nan_outside_the_sensor_is_the_mask_and_nan_that_comes_and_goes_is_an_error(
+    tmp_path, capsys
+):
+    x, sensor = knee_movie()
+    scipy.io.savemat(tmp_path / "knee.mat", {"data_a": {"sensel": x}})
+    frames = read_frames(tmp_path / "knee.mat", "data_a.sensel", axes="rows,cols,time", fps=100)
+    mask = default_mask(frames)
+    np.testing.assert_array_equal(mask, sensor)
+    assert mask.sum() == 22 * 34 - 15 - 8 and mask[5, 6]  # the never-pressed sensel counts
+    ds = tmp_path / "ds"
+    args = ["import", "arrays", str(tmp_path / "knee.mat"), "--key", "data_a.sensel"]
+    args += ["--axes", "rows,cols,time", "--fps", "100", "--meta", *META, "--into", str(ds)]
+    assert main([*args, "--no-label"]) == 0
+    assert "400 frames at 100 Hz, 22x34 grid, 725 sensels" in capsys.readouterr().out
+    rec = DatasetFolder(ds).rows[0]
+    stored = np.load(ds / rec.path / "frames.npy")
+    assert np.isfinite(stored).all() and (stored[:, ~sensor] == 0).all()
+    flicker = x.copy()
+    flicker[7, 8, 123] = np.nan
+    scipy.io.savemat(tmp_path / "flicker.mat", {"data_a": {"sensel": flicker}})
+    with pytest.raises(RecordingError) as err:
+        read_frames(tmp_path / "flicker.mat", "data_a.sensel", axes="rows,cols,time")
+    assert str(err.value).startswith(
+        f"{tmp_path / 'flicker.mat'}: frame 123 (0-based), cell row 7 col 8 is NaN"
+    )
+    np.save(tmp_path / "mask.npy", np.ones((22, 34), bool))
+    assert (
+        main(
+            [
+                *args[:2],
+                str(tmp_path / "knee.mat"),
+                *args[3:],
+                "--mask",
+                str(tmp_path / "mask.npy"),
+                "--into",
+                str(tmp_path / "ds2"),
+            ]
+        )
+        == 2
+    )
+    assert "NaN in every frame but the mask marks it" in capsys.readouterr().err
+
+
+def test_bad_frames_are_reported_against_the_input_file(tmp_path, capsys):
+    x, _, _ = glove_movie()
+    np.save(tmp_path / "neg.npy", -x)
+    ds = tmp_path / "ds"
+    args = ["import", "arrays", str(tmp_path / "neg.npy"), "--fps", "7", "--meta", *META]
+    assert main([*args, "--into", str(ds), "--no-label"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'neg.npy'}: frame 0 holds negative pressures" in err
+    assert str(ds) not in err
 
 
 def test_labels_and_meta_are_checked(tmp_path):

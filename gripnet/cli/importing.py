@@ -64,10 +64,24 @@ def register(subparsers: Any) -> None:
     )
     _common(t)
     t.set_defaults(func=_run_tekscan)
-    a = sub.add_parser("arrays", help="frames of any glove as .npy, .npz or .mat [T, H, W]")
+    a = sub.add_parser(
+        "arrays", help="frames of any glove as .npy, .npz, .mat (v5-v7.3) or HDF5 [T, H, W]"
+    )
     a.add_argument("frames", type=Path, metavar="FRAMES")
     a.add_argument("--fps", type=float, required=True, metavar="HZ")
-    a.add_argument("--key", default=None, help="array (npz) or variable (mat) name")
+    a.add_argument(
+        "--key",
+        default=None,
+        help="array or variable name; dots reach into MATLAB structs, HDF5 groups and "
+        "nested npz names (data_a.sensel)",
+    )
+    a.add_argument(
+        "--axes",
+        default=None,
+        metavar="A,B,C",
+        help="the file's axis order, e.g. rows,cols,time (default time,rows,cols; a shape "
+        "that does not plausibly read so is refused with the candidate readings)",
+    )
     a.add_argument(
         "--mask",
         type=Path,
@@ -169,15 +183,14 @@ def _run_tekscan(args: argparse.Namespace) -> int:
 
 
 def _run_arrays(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from gripnet.io.arrays import default_mask, read_frames, read_labels, read_mask
+    from gripnet.io.arrays import apply_mask, default_mask, read_frames, read_labels, read_mask
     from gripnet.io.importer import build_meta, parse_meta_pairs
     from gripnet.sensors import convert_pressure, layout_from_mask, normalise_unit
 
-    frames = read_frames(args.frames, args.key)
+    frames = read_frames(args.frames, args.key, axes=args.axes, fps=args.fps)
     mask = read_mask(args.mask, frames.shape[1:]) if args.mask else default_mask(frames)
-    frames = np.where(mask, frames, 0)  # whatever the file holds outside the glove's sensels
+    # whatever the file holds outside the glove's sensels (zeros, NaN) becomes 0
+    frames = apply_mask(frames, mask, args.frames)
     units = normalise_unit(args.units)
     src_units = normalise_unit(args.source_units or units)
     if src_units != units:

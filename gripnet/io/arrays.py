@@ -1,86 +1,287 @@
-"""Frames of any glove from array files: ``.npy``, ``.npz`` and MATLAB ``.mat``.
+"""Frames of any glove from array files: ``.npy``, ``.npz``, MATLAB ``.mat`` and HDF5.
 
-Each file holds one movie ``[T, rows, cols]`` of pressures. ``.npz`` and ``.mat`` files may
-hold several arrays: name the one to use with ``key`` (it may be left out when the file holds
-exactly one). MATLAB v7.3 files are HDF5, which ``scipy.io.loadmat`` does not read: save them
-with ``-v7`` or export ``.npy``.
+Each file holds one movie of pressures. ``.npz``, ``.mat`` and HDF5 files may hold several
+arrays, nested in MATLAB structs, HDF5 groups or ``/``-separated ``.npz`` names: name the one
+to use with a dotted ``key`` (``data_a.sensel``; ``data_a/sensel`` is the same key), which may
+be left out when the file holds exactly one array. MATLAB v7.3 files are HDF5 and are read
+with ``h5py``; their arrays come back in MATLAB's axis order, as ``scipy.io.loadmat`` gives
+v7 files, so one ``axes`` reading fits both.
+
+The movie's axes are ``[T, rows, cols]`` unless ``axes`` says otherwise (``("rows", "cols",
+"time")``). Without ``axes`` a shape whose first axis does not plausibly count frames, or whose
+time axis could as well be another, is refused with the candidate readings listed: a wrong
+reading imports without any other error and trains on nonsense.
+
+A cell that is NaN in every frame lies outside the sensor (I-Scan exports write them so): it
+is left out of the default mask. NaN that comes and goes is a broken recording and an error.
 """
 
 from __future__ import annotations
 
 import os
 import zipfile
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gripnet.errors import RecordingError
 
-SUFFIXES = (".npy", ".npz", ".mat")
+SUFFIXES = (".npy", ".npz", ".mat", ".h5", ".hdf5")
+AXIS_NAMES = ("time", "rows", "cols")
+# A reading is plausible when it holds at least this many seconds of frames (at the given
+# frame rate) and no more than this many cells per frame: a glove movie is long and its grid
+# small, a pad stored with time in the middle reads as a few frames of a huge grid.
+MIN_SECONDS = 1.0
+MAX_CELLS_PER_FRAME = 100
+_LISTED = 20  # entries named when a key is wrong; files with hundreds of variables exist
 
 
-def _pick(arrays: dict[str, np.ndarray], key: str | None, path: Path, what: str) -> np.ndarray:
+def parse_axes(text: str | Sequence[str]) -> tuple[str, str, str]:
+    """``"rows,cols,time"`` -> ``("rows", "cols", "time")``: the file's axes in order."""
+    names = [s.strip() for s in (text.split(",") if isinstance(text, str) else text)]
+    if sorted(names) != sorted(AXIS_NAMES):
+        raise RecordingError(
+            f"--axes {','.join(names)!s}: expected time, rows and cols once each in the "
+            "file's order, e.g. --axes rows,cols,time"
+        )
+    return (names[0], names[1], names[2])
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, np.ndarray):
+        if value.dtype.names:
+            return f"struct {list(value.shape)}"
+        return f"{list(value.shape)} {value.dtype}"
+    return type(value).__name__
+
+
+def _mat_struct_fields(value: np.ndarray) -> dict[str, Any] | None:
+    """The fields of a 1x1 MATLAB struct as ``scipy.io.loadmat`` returns it, else None."""
+    if value.dtype.names and value.size == 1:
+        record = value.reshape(-1)[0]
+        return {name: np.asarray(record[name]) for name in value.dtype.names}
+    return None
+
+
+def _walk(name: str, value: Any) -> Iterator[tuple[str, Any]]:
+    """``(dotted name, leaf)`` for every array below ``value`` (structs opened)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _walk(f"{name}.{k}" if name else k, v)
+        return
+    if isinstance(value, np.ndarray):
+        fields = _mat_struct_fields(value)
+        if fields is not None:
+            yield from _walk(name, fields)
+            return
+    yield name, value
+
+
+def _normalise_key(key: str) -> str:
+    return key.replace("/", ".").strip(".")
+
+
+def _h5_tree(group: Any, matlab: bool) -> dict[str, Any]:
+    """An HDF5 group as nested dicts of arrays; MATLAB's ``#refs#`` bookkeeping left out."""
+    import h5py
+
+    out: dict[str, Any] = {}
+    for k, item in group.items():
+        if k.startswith("#"):
+            continue
+        if isinstance(item, h5py.Group):
+            out[k] = _h5_tree(item, matlab)
+        else:
+            arr = item[()]
+            if isinstance(arr, np.ndarray) and matlab:
+                # MATLAB writes column-major: HDF5 sees the axes reversed
+                arr = arr.T
+            out[k] = np.asarray(arr)
+    return out
+
+
+def _read_tree(path: Path, suffix: str) -> dict[str, Any]:
+    if suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            tree: dict[str, Any] = {}
+            for k in z.files:  # "data_a/sensel" names nest like groups
+                *parents, leaf = _normalise_key(k).split(".")
+                node = tree
+                for p in parents:
+                    node = node.setdefault(p, {})
+                node[leaf] = z[k]
+            return tree
+    if suffix in (".h5", ".hdf5"):
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            return _h5_tree(f, matlab=False)
+    import h5py
+    import scipy.io
+
+    if h5py.is_hdf5(path):  # MATLAB v7.3: an HDF5 file behind a MATLAB header
+        with h5py.File(path, "r") as f:
+            return _h5_tree(f, matlab=True)
+    try:
+        mat = scipy.io.loadmat(path)
+    except scipy.io.matlab.MatReadError as exc:
+        raise RecordingError(f"{path}: cannot read ({exc})") from None
+    return {k: v for k, v in mat.items() if not k.startswith("__")}
+
+
+def _holds(leaves: dict[str, Any]) -> str:
+    names = [f"{k} {_describe(v)}" for k, v in sorted(leaves.items())]
+    more = f", ... ({len(names) - _LISTED} more)" if len(names) > _LISTED else ""
+    return ", ".join(names[:_LISTED]) + more if names else "none"
+
+
+def _pick(tree: dict[str, Any], key: str | None, path: Path, what: str) -> np.ndarray:
+    leaves = dict(_walk("", tree))
+    arrays = {k: v for k, v in leaves.items() if isinstance(v, np.ndarray)}
     if key is not None:
-        if key not in arrays:
-            raise RecordingError(
-                f"{path}: no {what} {key!r}; it holds {', '.join(sorted(arrays)) or 'none'}"
+        k = _normalise_key(key)
+        if k not in arrays:
+            below = sorted(n for n in arrays if n.startswith(k + "."))
+            ending = sorted(n for n in arrays if n.endswith("." + k))
+            hint = (
+                f"; {key!r} is a struct or group: name one of its arrays ({', '.join(below)})"
+                if below
+                else f"; did you mean --key {ending[0]}?"
+                if len(ending) == 1
+                else ""
             )
-        return arrays[key]
+            raise RecordingError(f"{path}: no {what} {key!r}{hint}; it holds {_holds(leaves)}")
+        return arrays[k]
     if len(arrays) != 1:
         raise RecordingError(
-            f"{path}: holds {len(arrays)} {what}s ({', '.join(sorted(arrays))}); name one with --key"
+            f"{path}: holds {len(arrays)} {what}s ({_holds(leaves)}); name one with --key"
         )
     return next(iter(arrays.values()))
 
 
 def read_array(path: str | os.PathLike[str], key: str | None = None) -> np.ndarray:
-    """The array in ``path`` (``key``: the array's name in a ``.npz`` or ``.mat`` file)."""
+    """The array in ``path`` (``key``: its dotted name in a ``.npz``, ``.mat`` or HDF5 file)."""
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: file not found")
     suffix = path.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise RecordingError(
+            f"{path}: unknown array file type {suffix!r}; expected {', '.join(SUFFIXES)}"
+        )
     try:
         if suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
-        elif suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                arr = _pick({k: z[k] for k in z.files}, key, path, "array")
-        elif suffix == ".mat":
-            import scipy.io
-
-            try:
-                mat = scipy.io.loadmat(path)
-            except NotImplementedError:
-                raise RecordingError(
-                    f"{path}: a MATLAB v7.3 (HDF5) file; save it with -v7 or as .npy"
-                ) from None
-            arrays = {k: v for k, v in mat.items() if not k.startswith("__")}
-            arr = _pick(arrays, key, path, "variable")
         else:
-            raise RecordingError(
-                f"{path}: unknown array file type {suffix!r}; expected {', '.join(SUFFIXES)}"
-            )
+            what = "variable" if suffix == ".mat" else "array"
+            arr = _pick(_read_tree(path, suffix), key, path, what)
     except (ValueError, OSError, zipfile.BadZipFile) as exc:
+        if isinstance(exc, RecordingError):
+            raise
         raise RecordingError(f"{path}: cannot read ({exc})") from None
     return np.asarray(arr)
 
 
-def read_frames(path: str | os.PathLike[str], key: str | None = None) -> np.ndarray:
-    """A movie ``[T, rows, cols]`` of finite, non-negative numbers from an array file."""
-    arr = read_array(path, key)
+def _reading(shape: tuple[int, ...], time_axis: int, fps: float | None) -> str:
+    grid = [n for i, n in enumerate(shape) if i != time_axis]
+    names = ["rows", "cols"]
+    order = ",".join("time" if i == time_axis else names.pop(0) for i in range(3))
+    dur = f", {shape[time_axis] / fps:.2f} s at {fps:g} Hz" if fps else ""
+    return f"--axes {order}: {shape[time_axis]} frames of {grid[0]}x{grid[1]}{dur}"
+
+
+def _plausible(shape: tuple[int, ...], time_axis: int, fps: float | None) -> bool:
+    frames = shape[time_axis]
+    cells = int(np.prod([n for i, n in enumerate(shape) if i != time_axis]))
+    long_enough = frames >= 2 and (fps is None or frames >= MIN_SECONDS * fps)
+    return long_enough and cells <= MAX_CELLS_PER_FRAME * frames
+
+
+def orient_frames(
+    arr: np.ndarray,
+    axes: Sequence[str] | None,
+    path: str | os.PathLike[str],
+    fps: float | None = None,
+) -> np.ndarray:
+    """``arr`` as ``[T, rows, cols]``: by ``axes``, or ``[T, rows, cols]`` when that is the one
+    plausible reading of its shape (see the module notes); otherwise an error listing them."""
     if arr.ndim != 3:
         raise RecordingError(
-            f"{path}: expected frames [T, rows, cols], got shape {list(arr.shape)}"
+            f"{path}: expected frames [T, rows, cols] (or name the axes with --axes), "
+            f"got shape {list(arr.shape)}"
         )
-    if arr.shape[0] == 0:
-        raise RecordingError(f"{path}: holds no frame")
+    if axes is not None:
+        order = parse_axes(axes)
+        return np.transpose(arr, [order.index(n) for n in AXIS_NAMES])
+    shape = arr.shape
+    plausible = [k for k in range(3) if _plausible(shape, k, fps)]
+    if plausible == [0]:
+        return arr
+    listing = "; ".join(
+        _reading(shape, k, fps) + ("" if k in plausible else " (implausible)") for k in range(3)
+    )
+    why = (
+        "its time axis is ambiguous"
+        if 0 in plausible
+        else "read as [T, rows, cols] it is implausible (too few frames for so many cells"
+        + (f" or under {MIN_SECONDS:g} s at {fps:g} Hz" if fps else "")
+        + ")"
+    )
+    raise RecordingError(
+        f"{path}: shape {list(shape)}: {why}; say which axis is time with --axes. "
+        f"Candidates: {listing}"
+    )
+
+
+def check_nan(frames: np.ndarray, path: str | os.PathLike[str]) -> np.ndarray:
+    """Cells NaN in every frame (outside the sensor); an error where NaN comes and goes."""
+    if not np.issubdtype(frames.dtype, np.floating):
+        return np.zeros(frames.shape[1:], dtype=bool)
+    nan = np.isnan(frames)
+    always = nan.all(axis=0)
+    sometimes = nan.any(axis=0) & ~always
+    if sometimes.any():
+        r, c = (int(v) for v in np.argwhere(sometimes)[0])
+        t = int(np.flatnonzero(nan[:, r, c])[0])
+        n = int(sometimes.sum())
+        raise RecordingError(
+            f"{path}: frame {t} (0-based), cell row {r} col {c} is NaN although the cell "
+            f"reads numbers in other frames ({n} cell(s) like it); NaN is only allowed in "
+            "cells that are NaN in every frame (outside the sensor)"
+        )
+    return always
+
+
+def read_frames(
+    path: str | os.PathLike[str],
+    key: str | None = None,
+    *,
+    axes: Sequence[str] | str | None = None,
+    fps: float | None = None,
+) -> np.ndarray:
+    """A movie ``[T, rows, cols]`` of real numbers from an array file (see the module notes).
+
+    NaN stays in the cells that are NaN in every frame; :func:`default_mask` leaves them out.
+    """
+    arr = read_array(path, key)
+    if arr.ndim == 3 and 0 in arr.shape:
+        raise RecordingError(f"{path}: holds no frame (shape {list(arr.shape)})")
     if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
         raise RecordingError(f"{path}: frames must be real numbers, got dtype {arr.dtype}")
-    return arr
+    arr = orient_frames(arr, axes, path, fps)
+    check_nan(arr, path)
+    return np.ascontiguousarray(arr)
 
 
 def default_mask(frames: np.ndarray) -> np.ndarray:
-    """Cells that ever read non-zero (a glove's real sensels), or every cell if none does."""
+    """The glove's real sensels: cells not NaN throughout when the file marks the outside
+    with NaN, else cells that ever read non-zero, else every cell."""
+    if np.issubdtype(frames.dtype, np.floating):
+        outside = np.isnan(frames).all(axis=0)
+        if outside.any() and not outside.all():
+            return ~outside
     with np.errstate(invalid="ignore"):
         mask = np.any(np.nan_to_num(frames, nan=0.0) != 0, axis=0)
     return mask if mask.any() else np.ones(frames.shape[1:], dtype=bool)
@@ -97,6 +298,19 @@ def read_mask(
     if not mask.any():
         raise RecordingError(f"{path}: the mask marks no real sensel")
     return mask
+
+
+def apply_mask(frames: np.ndarray, mask: np.ndarray, path: str | os.PathLike[str]) -> np.ndarray:
+    """Zeros outside ``mask``; an error where a masked-in sensel is NaN (it never read)."""
+    if np.issubdtype(frames.dtype, np.floating):
+        bad = np.isnan(frames).all(axis=0) & mask
+        if bad.any():
+            r, c = (int(v) for v in np.argwhere(bad)[0])
+            raise RecordingError(
+                f"{path}: cell row {r} col {c} is NaN in every frame but the mask marks it a "
+                f"real sensel ({int(bad.sum())} such cell(s)); fix the mask or leave --mask out"
+            )
+    return np.where(mask, frames, 0)
 
 
 def read_labels(path: str | os.PathLike[str], n_frames: int, key: str | None = None) -> np.ndarray:

@@ -24,7 +24,13 @@ import numpy as np
 from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS, GripSetting
 from gripnet.data.manifest import LOCK_FILE, MANIFEST_FILE, DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, RecordingError
-from gripnet.recording import DESCRIPTIVE_META, FRAMES_FILE, Recording, compact_frames
+from gripnet.recording import (
+    DESCRIPTIVE_META,
+    FRAMES_FILE,
+    Recording,
+    check_recording,
+    compact_frames,
+)
 from gripnet.sensors import SensorLayout
 
 log = logging.getLogger(__name__)
@@ -244,6 +250,9 @@ def import_recording(
         sample_rate=int(sample_rate) if audio is not None else None,
         labels=labels,
     )
+    # checked here too, so that bad frames or metadata are reported against the input file
+    # the user named rather than the dataset folder they were headed for
+    check_recording(rec, source)
     name = rec_id or _default_id(meta)
     note = None
 

@@ -106,7 +106,7 @@ def add_demonstrations(
 
                 if fps is None:
                     raise WorkerError(f"{path}: an array file needs --fps (frames per second)")
-                frames = read_frames(path)
+                frames = read_frames(path, fps=fps)
                 mask = default_mask(frames)
                 frames = np.where(mask, frames, 0)
                 layout = layout_from_mask(mask, units=units, fps=fps, name=f"{worker.name}_glove")
