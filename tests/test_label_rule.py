@@ -23,7 +23,7 @@ def test_keep_window_and_labels_follow_the_paper_rule():
 
 def test_rule_errors():
     with pytest.raises(LabelingError, match="rec7: too short for the label window"):
-        keep_frames(5.0, 6000, 100.0, LabelRule(), "rec7")
+        keep_frames(1.0, 6000, 100.0, LabelRule(), "rec7")
     with pytest.raises(LabelingError, match="not labelled yet"):
         frame_labels({"events": {"release_s": None}}, 100, 10.0, "rec8")
     with pytest.raises(LabelingError, match="reaction_time_s"):
@@ -101,6 +101,74 @@ def test_unlabellable_recording_is_reported_by_name(tmp_path):
     assert report.failures[0][0] == "silent-one"
     assert "no audio.wav and no manual command_s" in report.failures[0][1]
     assert read_meta(tmp_path / "ds" / "silent-one")["events"]["release_s"] is None
-    too_late = _labelled_folder(tmp_path / "b", command_s=55.0)
+    too_late = _labelled_folder(tmp_path / "b", command_s=59.0)
     with pytest.raises(LabelingError, match="too short for the label window"):
         label_recording(too_late)
+
+
+def test_a_window_cut_by_the_recording_is_kept_with_a_warning_while_the_minimum_remains():
+    rule = LabelRule(min_kept_s=2.0)
+    warnings: list[str] = []
+    start, rel, stop = keep_frames(5.0, 6000, 100.0, rule, "rec7", warnings)
+    assert (start, rel, stop) == (0, 500, 1750)
+    assert warnings == [
+        "rec7: the label window is cut by the recording's start: 5.00 s of 12.5 s kept "
+        "before the release moment, 12.50 s of 12.5 s after"
+    ]
+    meta = {"events": {"release_s": 5.0}, "labeling": {"rule": rule.to_dict()}}
+    labels = frame_labels(meta, 6000, 100.0)  # training reads the same cut window
+    assert (labels[:500] == HOLD).all() and (labels[500:1750] == RELEASE).all()
+    assert (labels[1750:] == IGNORE).all()
+    with pytest.raises(
+        LabelingError, match=r"1.50 s before .*at least 2 s each.*--before S --after S"
+    ):
+        keep_frames(1.5, 6000, 100.0, rule, "rec7")
+    both: list[str] = []
+    keep_frames(3.25, 660, 100.0, rule, "short", both)
+    assert "cut by the recording's start and end: 3.25 s of 12.5 s" in both[0]
+    with pytest.raises(LabelingError, match="too short"):
+        keep_frames(3.25, 660, 100.0, LabelRule(min_kept_s=4.0), "short")
+
+
+def _short_loaded_movie(level: float) -> np.ndarray:
+    """6.6 s at 100 Hz that starts already loaded: no contact onset to find."""
+    return np.full((660, 3, 4), level, np.float32)
+
+
+def test_label_window_is_the_datasets_and_later_imports_use_it(tmp_path, capsys):
+    import json
+
+    from gripnet.cli import main
+    from gripnet.io.importer import build_meta, import_recording
+
+    ds = tmp_path / "ds"
+    lay = layout_from_mask(np.ones((3, 4), bool), fps=100.0)
+    pairs = {"user": "u1", "object": "bolt", "setting": "vertical_grasp", "command_s": "3.5"}
+    first = import_recording(
+        ds, _short_loaded_movie(5.0), lay, build_meta(pairs, source="a.npy"), rec_id="short"
+    )
+    assert first.label_note.startswith("labelled from manual: release at 3.25 s")
+    assert any(
+        "short: the label window is cut by the recording's start and end" in w
+        for w in first.warnings
+    )
+    assert any(w.startswith("short: no contact onset found") for w in first.warnings)
+    meta = read_meta(first.folder)
+    assert meta["events"]["contact_s"] is None and meta["events"]["release_s"] == 3.25
+    assert main(["label", str(ds), "--before", "3", "--after", "3"]) == 0
+    out, err = capsys.readouterr()
+    assert "window    [release - 3 s, release + 3 s)" in out and "labelled 1 recording(s)" in out
+    assert "cut by" not in err and "warning: short: no contact onset found" in err
+    stored = json.loads((ds / "labeling.json").read_text())["rule"]
+    assert stored["keep_before_s"] == 3.0 and stored["keep_after_s"] == 3.0
+    assert read_meta(first.folder)["labeling"]["keep_start_s"] == 0.25
+    # a later import and a plain `gripnet label` use the dataset's window
+    second = import_recording(
+        ds, _short_loaded_movie(6.0), lay, build_meta(pairs, source="b.npy"), rec_id="short2"
+    )
+    assert read_meta(second.folder)["labeling"]["rule"]["keep_before_s"] == 3.0
+    assert not any("cut by" in w for w in second.warnings)
+    assert main(["label", str(ds)]) == 0
+    assert "window    [release - 3 s, release + 3 s)" in capsys.readouterr().out
+    assert main(["label", str(ds), "--min-kept", "2.5"]) == 0
+    assert json.loads((ds / "labeling.json").read_text())["rule"]["keep_before_s"] == 3.0

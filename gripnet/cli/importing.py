@@ -165,6 +165,8 @@ def _finish(
     print(f"into      {args.into}")
     if res.label_note:
         print(f"labels    {res.label_note}")
+    for w in res.warnings:
+        print(f"warning   {w}")
     return 0
 
 

@@ -196,6 +196,7 @@ class Imported:
     row: ManifestRow
     folder: Path
     label_note: str | None  # how it was labelled, or why it was not
+    warnings: tuple[str, ...] = ()  # labelled, but look (a cut window, no contact onset)
 
 
 def import_recording(
@@ -255,19 +256,21 @@ def import_recording(
     check_recording(rec, source)
     name = rec_id or _default_id(meta)
     note = None
+    warnings: list[str] = []
 
     def label_staged(folder: Path) -> None:
         nonlocal note
         from gripnet.errors import LabelingError
-        from gripnet.labeling.labeler import label_recording
+        from gripnet.labeling.labeler import LabelConfig, dataset_rule, label_recording
 
         try:
-            res = label_recording(folder, name=name)
+            res = label_recording(folder, LabelConfig(rule=dataset_rule(root)), name=name)
         except (LabelingError, RecordingError) as exc:
             note = f"not labelled yet ({exc}); fix and run `gripnet label {root}`"
             return
         release = res.events.get("release_s")
         note = f"labelled from {res.command_source}: release at {release:.2f} s"
+        warnings.extend(res.warnings)
 
     row = ds.add(
         rec,
@@ -276,4 +279,4 @@ def import_recording(
         prepare=label_staged if label else None,
         check=refuse_duplicate,
     )
-    return Imported(row, ds.recording_dir(row), note)
+    return Imported(row, ds.recording_dir(row), note, tuple(warnings))

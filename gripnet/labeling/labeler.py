@@ -10,6 +10,11 @@ Where the command time comes from, in order of precedence:
 
 A recording whose command cannot be found (no utterance, several plausible ones, no audio)
 is reported by name and left unlabelled: it is never guessed.
+
+The label rule (reaction time, kept window) belongs to the dataset: ``gripnet label DIR
+--before S --after S`` stores it in ``DIR/labeling.json`` and every later labelling of that
+dataset (``gripnet label``, imports, ``worker add``) uses it; each recording's ``meta.json``
+records the rule it was labelled with, which is what training reads.
 """
 
 from __future__ import annotations
@@ -22,8 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.manifest import DatasetFolder
-from gripnet.errors import GripnetError, LabelingError
+from gripnet.errors import DatasetError, GripnetError, LabelingError
 from gripnet.labeling.rule import RELEASE, LabelRule, keep_frames
 from gripnet.pressure import ContactConfig, contact_onset, pressure_sum
 from gripnet.recording import load_recording, update_meta
@@ -43,6 +49,7 @@ class LabelResult:
     command_source: str
     score: float | None = None
     truth_error_s: float | None = None  # detected - true command, for synthetic recordings
+    warnings: tuple[str, ...] = ()  # a cut window, no contact onset: labelled, but look
 
 
 @dataclass
@@ -56,6 +63,30 @@ class LabelReport:
 
     def truth_errors(self) -> np.ndarray:
         return np.array([r.truth_error_s for r in self.results if r.truth_error_s is not None])
+
+
+RULE_FILE = "labeling.json"
+
+
+def dataset_rule(root: str | Path) -> LabelRule:
+    """The label rule stored in a dataset (``labeling.json``), else the paper's."""
+    path = Path(root) / RULE_FILE
+    if not path.is_file():
+        return LabelRule()
+    data = read_json_object(path, DatasetError)
+    rule = data.get("rule")
+    if not isinstance(rule, dict):
+        raise DatasetError(f"{path}: expected an object under 'rule'")
+    try:
+        return LabelRule.from_dict(rule)
+    except (TypeError, ValueError) as exc:
+        raise DatasetError(f"{path}: {exc}") from None
+
+
+def store_dataset_rule(dataset: DatasetFolder, rule: LabelRule) -> Path:
+    """Make ``rule`` the dataset's label rule (atomic, under the dataset lock)."""
+    with dataset.lock():
+        return write_json_atomic(dataset.root / RULE_FILE, {"rule": rule.to_dict()})
 
 
 def _manual_command(meta: dict[str, Any]) -> float | None:
@@ -81,9 +112,12 @@ def label_recording(
     dataset that lists the folder) the update is written under the dataset's lock, after
     checking that the recording is still listed: the labels are found without holding it.
     """
-    cfg = config or LabelConfig()
+    cfg = config or LabelConfig(
+        rule=dataset_rule(dataset.root) if dataset is not None else LabelRule()
+    )
     folder = Path(folder)
     name = name or folder.name
+    warnings: list[str] = []
     rec = load_recording(folder, mmap=True, audio=True)
     fps = rec.fps
     score = None
@@ -119,8 +153,14 @@ def label_recording(
         kept = np.flatnonzero(rec.labels >= 0)
         start, stop = int(kept[0]), int(kept[-1]) + 1
     else:
-        start, _, stop = keep_frames(release_s, rec.n_frames, fps, cfg.rule, name)
+        start, _, stop = keep_frames(release_s, rec.n_frames, fps, cfg.rule, name, warnings)
     contact_s = contact_onset(pressure_sum(rec.frames, rec.layout), fps, cfg.contact)
+    if contact_s is None:
+        warnings.append(
+            f"{name}: no contact onset found (events.contact_s is null): the pressure never "
+            f"rises for good above its level in the first {cfg.contact.baseline_s:g} s, as when "
+            "the recording starts already loaded; timing after contact is not measured for it"
+        )
     events = {
         "contact_s": contact_s,
         "command_s": round(command_s, 6),
@@ -148,7 +188,7 @@ def label_recording(
         if source == "audio" and "command_s" in truth
         else None
     )
-    return LabelResult(name, events, source, score, err)
+    return LabelResult(name, events, source, score, err, tuple(warnings))
 
 
 def label_dataset(
@@ -157,8 +197,12 @@ def label_dataset(
     *,
     progress: Callable[[Iterable[Any]], Iterable[Any]] | None = None,
 ) -> LabelReport:
-    """Label every recording of a dataset; failures are collected by recording, not raised."""
+    """Label every recording of a dataset; failures are collected by recording, not raised.
+
+    ``config`` None: the dataset's stored rule (:func:`dataset_rule`).
+    """
     ds = DatasetFolder(root)
+    config = config or LabelConfig(rule=dataset_rule(ds.root))
     report = LabelReport()
     rows = ds.rows
     for row in progress(rows) if progress else rows:

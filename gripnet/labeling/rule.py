@@ -5,6 +5,11 @@ reaction time (0.25 s); the 25 s around it (12.5 s each side) are kept; frames b
 release moment are *hold* (0), frames from it on are *release* (1). Frames outside the kept
 window are *ignored* (-1): they still serve as the causal history of a window, never as
 samples.
+
+The window is a dataset's choice (``gripnet label DIR --before S --after S``): short
+recordings need a shorter one. A window that the recording's start or end cuts is kept, with
+a warning, while at least ``min_kept_s`` remain on each side of the release moment; less than
+that is an error, since a sliver of one class is not a demonstration of it.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ class LabelRule:
     reaction_time_s: float = 0.25
     keep_before_s: float = 12.5
     keep_after_s: float = 12.5
+    min_kept_s: float = 2.0  # per side, where the recording's ends cut the window
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -50,30 +56,54 @@ class LabelRule:
         return cls(
             **{
                 k: float(d[k])
-                for k in ("reaction_time_s", "keep_before_s", "keep_after_s")
+                for k in ("reaction_time_s", "keep_before_s", "keep_after_s", "min_kept_s")
                 if k in d
             }
         )
 
 
 def keep_frames(
-    release_s: float, n_frames: int, fps: float, rule: LabelRule, source: str
+    release_s: float,
+    n_frames: int,
+    fps: float,
+    rule: LabelRule,
+    source: str,
+    warnings: list[str] | None = None,
 ) -> tuple[int, int, int]:
     """``(start, release, stop)`` frame indices of the kept window ``[start, stop)``.
 
-    ``release`` is the first frame at or after the release moment. A recording too short to
-    hold the whole window is an error naming it: a clipped window would unbalance the classes
-    without anyone noticing.
+    ``release`` is the first frame at or after the release moment. A window cut by the
+    recording's ends is kept when at least ``rule.min_kept_s`` remain on each side, and a
+    warning naming the recording goes into ``warnings``; with less it is an error naming it.
     """
     release = math.ceil(release_s * fps - 1e-9)
-    start = release - round(rule.keep_before_s * fps)
-    stop = release + round(rule.keep_after_s * fps)
-    if start < 0 or stop > n_frames:
-        have = n_frames / fps
+    want_start = release - round(rule.keep_before_s * fps)
+    want_stop = release + round(rule.keep_after_s * fps)
+    start, stop = max(0, want_start), min(n_frames, want_stop)
+    if (start, stop) == (want_start, want_stop):
+        return start, release, stop
+    have = n_frames / fps
+    before_s, after_s = (release - start) / fps, (stop - release) / fps
+    need = round(rule.min_kept_s * fps)
+    if release - start < need or stop - release < need:
         raise LabelingError(
             f"{source}: too short for the label window: release at {release_s:.2f} s needs "
             f"[{release_s - rule.keep_before_s:.2f} s, {release_s + rule.keep_after_s:.2f} s) "
-            f"but the recording covers [0, {have:.2f}) s"
+            f"but the recording covers [0, {have:.2f}) s, leaving {before_s:.2f} s before and "
+            f"{after_s:.2f} s after the release moment (at least {rule.min_kept_s:g} s each "
+            "needed); choose a shorter window with `gripnet label DIR --before S --after S` "
+            "or a smaller --min-kept"
+        )
+    if warnings is not None:
+        cut = " and ".join(
+            side
+            for side, is_cut in (("start", want_start < 0), ("end", want_stop > n_frames))
+            if is_cut
+        )
+        warnings.append(
+            f"{source}: the label window is cut by the recording's {cut}: {before_s:.2f} s of "
+            f"{rule.keep_before_s:g} s kept before the release moment, {after_s:.2f} s of "
+            f"{rule.keep_after_s:g} s after"
         )
     return start, release, stop
 
