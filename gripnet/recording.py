@@ -51,6 +51,11 @@ DESCRIPTIVE_META = (
     "hand_relation",
 )
 REQUIRED_META = (*DESCRIPTIVE_META, "fps", "layout", "events")
+# Gloves recorded outside the paper's protocol may not know these: ``unknown`` on import,
+# null in meta.json, ``unknown`` in manifest.csv and in split group columns. Splits that group
+# by one of them skip (and list) such recordings; the safety table says "mass unknown".
+UNKNOWN = "unknown"
+MAY_BE_UNKNOWN = ("mass_kg", "gesture", "orientation", "hand_relation")
 ALLOWED_FRAME_DTYPES = (np.uint8, np.uint16, np.float32)
 
 
@@ -139,7 +144,8 @@ def validate_meta(meta: Mapping[str, Any], source: str) -> None:
             raise RecordingError(
                 f"{source}: field {key!r} must be a non-empty string, got {meta[key]!r}"
             )
-    _positive(meta, "mass_kg", source)
+    if meta["mass_kg"] is not None:
+        _positive(meta, "mass_kg", source)
     _positive(meta, "fps", source)
     if (
         not isinstance(meta["location"], int)
@@ -154,9 +160,10 @@ def validate_meta(meta: Mapping[str, Any], source: str) -> None:
         ("orientation", ORIENTATIONS),
         ("hand_relation", HAND_RELATIONS),
     ):
-        if meta[key] not in allowed:
+        if meta[key] is not None and meta[key] not in allowed:
             raise RecordingError(
-                f"{source}: field {key!r} must be one of {'|'.join(allowed)}, got {meta[key]!r}"
+                f"{source}: field {key!r} must be one of {'|'.join(allowed)} or null (unknown), "
+                f"got {meta[key]!r}"
             )
     events = meta["events"]
     if not isinstance(events, Mapping):

@@ -417,3 +417,38 @@ def test_existing_hashes_reads_each_unchanged_recording_once(tmp_path, monkeypat
     np.save(ds.recording_dir(row) / "frames.npy", (x + 9).astype(np.uint8))  # edited in place
     again = imp.existing_hashes(ds)
     assert len(calls) == 1 and again != first
+
+
+def test_unknown_metadata_is_stored_as_null_not_made_up(tmp_path, capsys):
+    x, _, labels = glove_movie()
+    np.save(tmp_path / "g.npy", x)
+    np.save(tmp_path / "labels.npy", labels)
+    ds = tmp_path / "ds"
+    args = ["import", "arrays", str(tmp_path / "g.npy"), "--fps", "7"]
+    args += ["--labels", str(tmp_path / "labels.npy")]
+    meta = ["user=w1", "object=crate", "mass_kg=unknown", "setting=unknown"]
+    assert main([*args, "--meta", *meta, "--into", str(ds)]) == 0
+    assert "imported  w1-crate-l0-unknown:" in capsys.readouterr().out
+    m = json.loads((ds / "w1-crate-l0-unknown" / "meta.json").read_text())
+    assert [m[k] for k in ("mass_kg", "gesture", "orientation", "hand_relation")] == [None] * 4
+    assert main(["dataset", "validate", str(ds)]) == 0
+    parts = build_meta(
+        {
+            "user": "w1",
+            "object": "bolt",
+            "gesture": "unknown",
+            "orientation": "vertical",
+            "hand_relation": "unknown",
+        },
+        source="x",
+    )
+    assert (
+        parts["mass_kg"] == 0.216
+        and parts["gesture"] is None
+        and parts["orientation"] == "vertical"
+    )
+    with pytest.raises(RecordingError, match=r"gesture must be one of pinch\|grasp\|unknown"):
+        build_meta(
+            {"user": "w1", "object": "bolt", "setting": "vertical_grasp", "gesture": "fist"},
+            source="x",
+        )

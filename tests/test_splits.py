@@ -413,3 +413,53 @@ def test_extra_columns_are_validated_in_meta(tmp_path):
     (folder / "meta.json").write_text(json.dumps({**meta, "columns": {"site": "north", "day": 3}}))
     row = DatasetFolder(ds.root).refresh_row(ds.rows[0].id)
     assert row.extra == (("day", "3"), ("site", "north"))
+
+
+def test_unknown_grip_settings_and_masses_are_skipped_and_listed_not_made_up(tmp_path):
+    from gripnet.data.manifest import DatasetFolder
+    from gripnet.recording import Recording
+    from gripnet.report.tables import dataset_objects, height_limits
+
+    root = tmp_path / "ds"
+    ds = make_labelled_dataset(
+        root, users=("u1",), objects=("wood_board",), locations=(0, 1), seconds=3.0
+    )
+    base = ds.load(ds.rows[0])
+    for i, (over, rid) in enumerate(
+        [
+            ({"gesture": None, "orientation": None, "hand_relation": None}, "u1-glove-a"),
+            ({"gesture": None, "orientation": None, "hand_relation": None}, "u1-glove-b"),
+            ({"mass_kg": None, "object": "crate"}, "u1-crate"),
+        ]
+    ):
+        frames = np.asarray(base.frames) + (i + 1)  # not a duplicate
+        ds.add(Recording(frames, base.layout, {**base.meta, **over}), rid)
+    manifest = (root / "manifest.csv").read_text()
+    assert "u1-glove-a,u1,wood_board,0.846,0,unknown,unknown,unknown," in manifest
+    assert "u1-crate,u1,crate,unknown,0," in manifest
+    rows = {r.id: r for r in DatasetFolder(root).rows}
+    assert rows["u1-glove-a"].gesture is None and rows["u1-glove-a"].setting == "unknown"
+    assert rows["u1-crate"].mass_kg is None
+    index = DatasetIndex.from_folder(root)
+    ges = make_split(index, "gesture")
+    assert [s.to_dict() for s in ges.skipped] == [
+        {
+            "group": {"setting": "unknown"},
+            "recordings": ["u1-glove-a", "u1-glove-b"],
+            "reason": "setting unknown: the recording cannot be held out",
+        }
+    ]
+    assert all("glove" not in i for f in ges.folds for i in (*f.train, *f.test))
+    loc = make_split(index, "location")
+    assert {
+        "group": {"setting": "unknown"},
+        "recordings": ["u1-glove-a", "u1-glove-b"],
+        "reason": "setting unknown: the recording cannot be grouped by setting",
+    } in [s.to_dict() for s in loc.skipped]
+    group = make_split(index, "group", column="object")  # any column, as before
+    assert {f.held_out for f in group.folds} == {"wood_board", "crate"}
+    objects, problems = dataset_objects([root])
+    assert objects == {"wood_board": 0.846, "crate": None} and not problems
+    heights = {h.object: h for h in height_limits(objects)}
+    assert heights["crate"].height_text == "mass unknown" and heights["crate"].height_m is None
+    assert heights["wood_board"].height_m > 0

@@ -32,7 +32,7 @@ import numpy as np
 from gripnet.data.manifest import DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, LabelingError, LayoutError, RecordingError
 from gripnet.labeling.rule import frame_labels
-from gripnet.recording import ALLOWED_FRAME_DTYPES, FRAMES_FILE, LABELS_FILE, read_meta
+from gripnet.recording import ALLOWED_FRAME_DTYPES, FRAMES_FILE, LABELS_FILE, UNKNOWN, read_meta
 from gripnet.sensors import SensorLayout
 
 BACKENDS = ("pread", "memmap", "memory")
@@ -268,7 +268,8 @@ class IndexedRecording:
         if name == "setting":
             return self.row.setting
         if name in RECORDING_COLUMNS:
-            return getattr(self.row, name)
+            value = getattr(self.row, name)
+            return UNKNOWN if value is None else value
         value = self.row.value(name)
         if value is None:
             extra = ", ".join(c for c, _ in self.row.extra) or "none"

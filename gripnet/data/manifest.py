@@ -37,7 +37,9 @@ from gripnet.errors import DatasetError, RecordingError
 from gripnet.recording import (
     FRAMES_FILE,
     MANIFEST_COLUMNS,
+    MAY_BE_UNKNOWN,
     META_FILE,
+    UNKNOWN,
     Recording,
     check_recording,
     load_recording,
@@ -68,11 +70,11 @@ class ManifestRow:
     id: str
     user: str
     object: str
-    mass_kg: float
+    mass_kg: float | None  # None: unknown (``unknown`` in the CSV)
     location: int
-    gesture: str
-    orientation: str
-    hand_relation: str
+    gesture: str | None
+    orientation: str | None
+    hand_relation: str | None
     n_frames: int
     fps: float
     path: str  # relative to the dataset folder
@@ -86,8 +88,11 @@ class ManifestRow:
 
     @property
     def setting(self) -> str:
-        """The Table 2 gesture setting this recording was made in."""
-        return GripSetting(self.orientation, self.hand_relation, self.gesture).name
+        """The Table 2 gesture setting this recording was made in (``unknown`` if a part is)."""
+        parts = (self.orientation, self.hand_relation, self.gesture)
+        if None in parts:
+            return UNKNOWN
+        return GripSetting(*parts).name
 
     @classmethod
     def from_meta(cls, rec_id: str, meta: dict[str, Any], path: str) -> ManifestRow:
@@ -95,7 +100,7 @@ class ManifestRow:
             id=rec_id,
             user=meta["user"],
             object=meta["object"],
-            mass_kg=float(meta["mass_kg"]),
+            mass_kg=None if meta["mass_kg"] is None else float(meta["mass_kg"]),
             location=int(meta["location"]),
             gesture=meta["gesture"],
             orientation=meta["orientation"],
@@ -119,6 +124,10 @@ def _parse_row(
         if not text:
             raise DatasetError(f"{source} line {line}: column {col!r} is empty")
         kind = _CONVERT[col]
+        if col in MAY_BE_UNKNOWN and text == UNKNOWN:
+            values[col] = None
+            continue
+        kind = kind.split(" ")[0]  # "float | None" -> "float"
         try:
             values[col] = int(text) if kind == "int" else float(text) if kind == "float" else text
         except ValueError:
@@ -287,7 +296,8 @@ class DatasetFolder:
         writer.writeheader()
         for r in rows:
             d = asdict(r)
-            writer.writerow({**{c: d[c] for c in MANIFEST_COLUMNS}, **dict(r.extra)})
+            cells = {c: UNKNOWN if d[c] is None else d[c] for c in MANIFEST_COLUMNS}
+            writer.writerow({**cells, **dict(r.extra)})
         text = buf.getvalue()
         with self.lock():
             write_text_atomic(self.manifest_path, text)

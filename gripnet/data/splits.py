@@ -25,6 +25,10 @@ Kinds
 ``user`` / ``object``
     Leave one user / object out over the whole dataset (beyond the paper).
 
+A recording whose held-out or ``within`` column is ``unknown`` (a glove set recorded without
+the paper's grip settings) cannot be placed in a group: it is skipped and listed in
+:attr:`Split.skipped`, one entry per unknown column.
+
 The ``within`` columns of the leave-one-out kinds are configurable. A group with fewer than two
 distinct values cannot be split; it is listed in :attr:`Split.skipped` with the reason, never
 dropped silently.
@@ -48,6 +52,7 @@ from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex, sha256_json
 from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import SplitError
+from gripnet.recording import UNKNOWN
 
 SPLIT_FORMAT = "gripnet.split"
 SPLIT_VERSION = 1
@@ -580,11 +585,30 @@ def _leave_one_out(
     index: DatasetIndex, held: str, within: tuple[str, ...]
 ) -> tuple[list[Fold], list[Skipped]]:
     groups: dict[tuple[Any, ...], list[tuple[str, Any]]] = defaultdict(list)
+    unknown: dict[str, list[str]] = defaultdict(list)
     for r in index:
         key = tuple(r.column(c) for c in within)
-        groups[key].append((r.id, r.column(held)))
+        value = r.column(held)
+        # only the standard columns can be unknown; an extra column is whatever was given
+        lacking = [
+            c
+            for c, v in ((held, value), *zip(within, key, strict=True))
+            if c in GROUP_COLUMNS and v == UNKNOWN
+        ]
+        if lacking:
+            unknown[lacking[0]].append(r.id)
+            continue
+        groups[key].append((r.id, value))
     folds: list[Fold] = []
-    skipped: list[Skipped] = []
+    skipped: list[Skipped] = [
+        Skipped(
+            {column: UNKNOWN},
+            tuple(sorted(ids)),
+            f"{column} unknown: the recording cannot be "
+            + ("held out" if column == held else f"grouped by {column}"),
+        )
+        for column, ids in sorted(unknown.items())
+    ]
     for key in sorted(groups):
         members = groups[key]
         group = dict(zip(within, key, strict=True))

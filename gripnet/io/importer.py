@@ -27,6 +27,8 @@ from gripnet.errors import DatasetError, RecordingError
 from gripnet.recording import (
     DESCRIPTIVE_META,
     FRAMES_FILE,
+    MAY_BE_UNKNOWN,
+    UNKNOWN,
     Recording,
     check_recording,
     compact_frames,
@@ -60,12 +62,19 @@ def build_meta(
         from gripnet.catalog import GRIP_SETTINGS
 
         by_name = {s.name: s for s in GRIP_SETTINGS}
-        s = by_name.get(str(given.pop("setting")))
-        if s is None:
-            raise RecordingError(f"{source}: --meta setting must be one of {', '.join(by_name)}")
-        given.setdefault("gesture", s.gesture)
-        given.setdefault("orientation", s.orientation)
-        given.setdefault("hand_relation", s.hand_relation)
+        name = str(given.pop("setting"))
+        if name == UNKNOWN:
+            for key in ("gesture", "orientation", "hand_relation"):
+                given.setdefault(key, UNKNOWN)
+        elif name not in by_name:
+            raise RecordingError(
+                f"{source}: --meta setting must be one of {', '.join(by_name)} or {UNKNOWN}"
+            )
+        else:
+            s = by_name[name]
+            given.setdefault("gesture", s.gesture)
+            given.setdefault("orientation", s.orientation)
+            given.setdefault("hand_relation", s.hand_relation)
     obj = given.get("object")
     if "mass_kg" not in given and obj in OBJECTS:
         given["mass_kg"] = OBJECTS[obj].mass_kg
@@ -75,10 +84,10 @@ def build_meta(
         hints = {
             "user": "user=ID",
             "object": "object=NAME",
-            "mass_kg": "mass_kg=KG (known objects: " + ", ".join(OBJECTS) + ")",
-            "gesture": "gesture=pinch|grasp (or setting=NAME)",
-            "orientation": "orientation=horizontal|vertical",
-            "hand_relation": "hand_relation=overhand|underhand|none",
+            "mass_kg": "mass_kg=KG|unknown (known objects: " + ", ".join(OBJECTS) + ")",
+            "gesture": "gesture=pinch|grasp|unknown (or setting=NAME|unknown)",
+            "orientation": "orientation=horizontal|vertical|unknown",
+            "hand_relation": "hand_relation=overhand|underhand|none|unknown",
         }
         raise RecordingError(
             f"{source}: metadata missing; add --meta " + ", ".join(hints[k] for k in missing)
@@ -86,6 +95,9 @@ def build_meta(
     meta: dict[str, Any] = {}
     for key in STANDARD_KEYS:
         value = given.pop(key)
+        if key in MAY_BE_UNKNOWN and value in (UNKNOWN, None):
+            meta[key] = None  # not a made-up value: splits and the safety table skip it
+            continue
         if key == "mass_kg":
             try:
                 value = float(value)
@@ -100,7 +112,7 @@ def build_meta(
                 ) from None
         elif key in _ALLOWED and value not in _ALLOWED[key]:
             raise RecordingError(
-                f"{source}: {key} must be one of {'|'.join(_ALLOWED[key])}, got {value!r}"
+                f"{source}: {key} must be one of {'|'.join(_ALLOWED[key])}|{UNKNOWN}, got {value!r}"
             )
         meta[key] = value if key in ("mass_kg", "location") else str(value)
     command = given.pop("command_s", None)
@@ -186,7 +198,8 @@ def _open_dataset(root: Path) -> DatasetFolder:
 
 def _default_id(meta: Mapping[str, Any]) -> str:
     """``user-object-lN-setting``; the dataset appends -2, -3, ... where that is taken."""
-    setting = GripSetting(meta["orientation"], meta["hand_relation"], meta["gesture"]).name
+    parts = (meta["orientation"], meta["hand_relation"], meta["gesture"])
+    setting = UNKNOWN if None in parts else GripSetting(*parts).name
     base = f"{meta['user']}-{meta['object']}-l{meta['location']}-{setting}"
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "recording"
 

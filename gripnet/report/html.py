@@ -198,7 +198,13 @@ def _heights(p: Page) -> str:
         out.append(f'<p class="warn">{_e(prob)}</p>')
     if p.heights:
         body = [
-            [h.object, f"{h.mass_kg:g}", h.region, f"{h.energy_j:.4f}", h.height_text]
+            [
+                h.object,
+                "unknown" if h.mass_kg is None else f"{h.mass_kg:g}",
+                h.region,
+                f"{h.energy_j:.4f}",
+                h.height_text,
+            ]
             for h in p.heights
         ]
         out.append(_table(["object", "mass (kg)", "region", "E (J)", "h_max (m)"], body, left=1))

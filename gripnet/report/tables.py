@@ -552,19 +552,20 @@ class HeightRow:
     """The strict handover-height limit for one object of the dataset."""
 
     object: str
-    mass_kg: float
+    mass_kg: float | None  # None: no recording of the object knows its mass
     region: str
     energy_j: float
-    height_m: float
+    height_m: float | None
     height_text: str
     warning: str | None
 
 
-def dataset_objects(paths: Iterable[Path]) -> tuple[dict[str, float], list[str]]:
-    """Objects (name -> mass, kg) of the datasets' manifests, and the problems met reading them."""
+def dataset_objects(paths: Iterable[Path]) -> tuple[dict[str, float | None], list[str]]:
+    """Objects (name -> mass, kg; None where no recording knows it) of the datasets'
+    manifests, and the problems met reading them."""
     from gripnet.data.manifest import DatasetFolder
 
-    objects: dict[str, float] = {}
+    objects: dict[str, float | None] = {}
     problems: list[str] = []
     for p in paths:
         try:
@@ -573,22 +574,25 @@ def dataset_objects(paths: Iterable[Path]) -> tuple[dict[str, float], list[str]]
             problems.append(f"{p}: cannot read the dataset's manifest ({exc})")
             continue
         for r in rows:
-            objects.setdefault(r.object, r.mass_kg)
+            if objects.get(r.object) is None:
+                objects[r.object] = r.mass_kg
     return objects, problems
 
 
 def height_limits(
-    objects: Mapping[str, float], regions: Sequence[str] | None = None
+    objects: Mapping[str, float | None], regions: Sequence[str] | None = None
 ) -> list[HeightRow]:
     """``strict_limit`` for every object: the height it may be held at over the region at risk.
 
     ``regions`` are those an object could fall onto (default: all, making the most vulnerable
-    one, the face, binding).
+    one, the face, binding). An object of unknown mass gets no height ("mass unknown"): any
+    number there would be made up.
     """
     from gripnet.safety import format_height, strict_limit
 
     out = []
-    for name, mass in sorted(objects.items(), key=lambda kv: (-kv[1], kv[0])):
+    known = {k: v for k, v in objects.items() if v is not None}
+    for name, mass in sorted(known.items(), key=lambda kv: (-kv[1], kv[0])):
         lim = strict_limit(mass, regions or None)
         out.append(
             HeightRow(
@@ -601,4 +605,18 @@ def height_limits(
                 warning=lim.warning,
             )
         )
+    if len(known) < len(objects):
+        lim = strict_limit(1.0, regions or None)  # the region and its energy need no mass
+        for name in sorted(set(objects) - set(known)):
+            out.append(
+                HeightRow(
+                    object=name,
+                    mass_kg=None,
+                    region=lim.region.name,
+                    energy_j=float(lim.energy_j),
+                    height_m=None,
+                    height_text="mass unknown",
+                    warning=lim.warning,
+                )
+            )
     return out
