@@ -306,6 +306,29 @@ def test_free_text_lines_are_kept(tmp_path):
     assert np.array_equal(mv.frames, expected())
 
 
+def test_comments_block_spelled_out_spacing_and_their_round_trip(tmp_path):
+    """An I-Scan style header: spacing in centimeters, a COMMENTS: block of two lines."""
+    header = [h for h in HEADER if not h.startswith(("ROW_SPACING", "COL", "COMMENTS"))]
+    header[header.index("ROWS 3") + 1 : header.index("ROWS 3") + 1] = [
+        "COLS 4",
+        "ROW_SPACING 0.127 centimeters",
+        "COMMENTS: knee trial 3",
+        "left leg, sensor re-zeroed",
+        "Operator: J. Doe",
+        "COL_SPACING 0.05 inches",
+    ]
+    mv = read_tekscan(save(tmp_path, movie_lines(header=header)))
+    h = mv.header
+    assert h["ROW_SPACING_MM"] == pytest.approx(1.27) and h["COL_SPACING_MM"] == pytest.approx(1.27)
+    assert h["COMMENTS"] == "knee trial 3\nleft leg, sensor re-zeroed\nOperator: J. Doe"
+    assert "notes" not in h and "text" not in h
+    back = read_tekscan(write_tekscan(tmp_path / "w.csv", mv.frames, mv.layout, header=h))
+    assert back.header["COMMENTS"] == h["COMMENTS"]
+    assert {k: v for k, v in back.header.items() if k != "VERSION"} == {
+        k: v for k, v in h.items() if k != "VERSION"
+    }
+
+
 def test_latin1_header_text(tmp_path):
     path = save(tmp_path, movie_lines(header=["First name: Zoë", *HEADER]))
     path.write_bytes(path.read_bytes().replace("ë".encode(), "ë".encode("latin-1")))
@@ -328,6 +351,10 @@ def test_raw_file_asked_in_psi_and_psi_file_asked_raw_are_errors(tmp_path):
     raw = save(tmp_path, movie_lines(header=header), name="raw.csv")
     n = header.index("UNITS Raw") + 1
     with pytest.raises(RecordingError, match=rf"raw.csv: line {n} \(before the first frame\)"):
+        read_tekscan(raw, units="psi")
+    with pytest.raises(
+        RecordingError, match=r"holds raw sensor counts .*import it with --units raw$"
+    ):
         read_tekscan(raw, units="psi")
     with pytest.raises(RecordingError, match=r"cannot be read as raw"):
         read_tekscan(save(tmp_path, movie_lines(), name="psi.csv"), units="raw")
@@ -577,7 +604,8 @@ def test_writer_checks_its_header(tmp_path):
     frames = np.zeros((2, 6, 5), dtype=np.float32)
     for header in (
         {"lower_case": 1},
-        {"COMMENTS": "two\nlines"},
+        {"COMMENTS": "two\nROWS 7"},
+        {"COMMENTS": "a\n\nb"},
         {"MIRROR_ROW": 2},
         {"notes": ["ROWS 7"]},
         {"text": {"Date: x": "y"}},

@@ -8,8 +8,11 @@ data. What real exports vary in, and how it is read:
 * header keywords come in any order and unknown ones are kept; a keyword's value is parsed to an
   int, a float, ``{"value": v, "unit": u}`` for ``0.254 cm`` style values, or kept as text.
   ``ROW_SPACING``/``COL_SPACING`` are also stored in millimetres as ``ROW_SPACING_MM`` /
-  ``COL_SPACING_MM``. Free-text lines such as ``First name: Ann`` go to ``header["text"]``
-  (a dict), other free lines to ``header["notes"]`` (a list);
+  ``COL_SPACING_MM`` (from ``mm``, ``cm``, ``m``, ``in`` and their spelled-out names,
+  ``0.127 centimeters``). A ``COMMENTS`` (or ``COMMENTS:``) line opens a comment block: its
+  rest and the lines after it, up to the next keyword line, are ``header["COMMENTS"]`` (one
+  string, lines joined by ``\n``). Other free-text lines such as ``First name: Ann`` go to
+  ``header["text"]`` (a dict), the rest to ``header["notes"]`` (a list);
 * spreadsheet-saved files pad lines with commas (``ROWS 46,,,,``, ``Frame 1,``, data rows with
   trailing commas); line ends may be CRLF or LF; blank lines may separate frames;
 * ``UNITS`` is ``PSI``, ``KPa``, ``MPa`` or ``Raw``. Older exports have no ``UNITS`` line:
@@ -76,7 +79,13 @@ _DERIVED_KEYS = frozenset(
 # Keys the reader adds to the header that are not keywords of the file.
 _READER_KEYS = frozenset({"ROW_SPACING_MM", "COL_SPACING_MM", "text", "notes"})
 _INT_KEYS = ("ROWS", "COLS", "START_FRAME", "END_FRAME", "MIRROR_ROW", "MIRROR_COL")
-_MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4, "inches": 25.4}
+_MM_PER_UNIT = {
+    **dict.fromkeys(("mm", "millimeter", "millimeters", "millimetre", "millimetres"), 1.0),
+    **dict.fromkeys(("cm", "centimeter", "centimeters", "centimetre", "centimetres"), 10.0),
+    **dict.fromkeys(("m", "meter", "meters", "metre", "metres"), 1000.0),
+    **dict.fromkeys(("in", "inch", "inches"), 25.4),
+}
+_COMMENTS_RE = re.compile(r"^COMMENTS(?=$|[\s,:])[\s,:]*(.*)$")
 
 _KEYWORD_RE = re.compile(r"^([A-Z][A-Z0-9_]*)(?=$|[\s,])[\s,]*(.*)$")
 _NUMBER_RE = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
@@ -174,11 +183,25 @@ def _parse_header(text: str, path: Path) -> _Header:
     raw_text: dict[str, str] = {}
     free: dict[str, str] = {}
     notes: list[str] = []
+    comments: list[str] | None = None  # lines of the open COMMENTS block
     for lineno, line in enumerate(text.split("\n"), start=1):
         s = line.strip().rstrip(",").strip()
         if not s:
             continue
+        c = _COMMENTS_RE.match(s)
+        if c is not None and "COMMENTS" not in values:
+            comments = [c.group(1)] if c.group(1) else []
+            values["COMMENTS"] = ""
+            lines["COMMENTS"] = lineno
+            raw_text["COMMENTS"] = c.group(1)
+            continue
         m = _KEYWORD_RE.match(s)
+        if comments is not None:
+            if m is None:
+                comments.append(s)
+                continue
+            values["COMMENTS"] = "\n".join(comments)
+            comments = None
         if m is None:
             key, colon, rest = s.partition(":")
             if colon and key.strip():
@@ -206,6 +229,8 @@ def _parse_header(text: str, path: Path) -> _Header:
         values[key] = value
         lines[key] = lineno
         raw_text[key] = raw
+    if comments is not None:
+        values["COMMENTS"] = "\n".join(comments)
     for key in ("ROW_SPACING", "COL_SPACING"):
         v = values.get(key)
         if isinstance(v, dict) and str(v["unit"]).lower() in _MM_PER_UNIT:
@@ -491,7 +516,7 @@ def read_tekscan(
             None,
             f"the file holds {'raw sensor counts' if source_units == 'raw' else source_units} "
             f"({said}) and cannot be read as {want_units} without a calibration; "
-            f"read it with units={source_units!r}",
+            f"import it with --units {source_units}",
         )
 
     period = _header_period(h, path)
@@ -878,6 +903,7 @@ def _header_lines(
     ]
     text = header.pop("text", None) or {}
     notes = header.pop("notes", None) or []
+    comments = header.pop("COMMENTS", None)
     header.pop("MIRROR_ROW", None)
     header.pop("MIRROR_COL", None)
     for key, value in header.items():
@@ -907,6 +933,17 @@ def _header_lines(
         if ":" in str(note) or _KEYWORD_RE.match(str(note).strip()) or not str(note).strip():
             raise ValueError(f"header note {note!r} would read back as a keyword or text item")
         out.append(str(note))
+    if comments is not None:
+        # last: a comment block runs to the next keyword line, so free text after it would
+        # read back as comments
+        block = str(comments).split("\n") if str(comments) else []
+        for ln in block:
+            if not ln.strip() or _KEYWORD_RE.match(ln.strip()) or "\r" in ln:
+                raise ValueError(
+                    f"header COMMENTS line {ln!r} would not read back as a comment (empty or "
+                    "starting with an upper-case keyword)"
+                )
+        out += ["COMMENTS", *block]
     for line in out:
         if "\n" in line or "\r" in line:
             raise ValueError(f"header line {line.splitlines()[0]!r}... holds a line break")
