@@ -452,3 +452,93 @@ def test_unknown_metadata_is_stored_as_null_not_made_up(tmp_path, capsys):
             {"user": "w1", "object": "bolt", "setting": "vertical_grasp", "gesture": "fist"},
             source="x",
         )
+
+
+REAL_STYLE_HEADER = [
+    "DATA_TYPE MOVIE",
+    "VERSION 7.66-16B",
+    "HARDWARE 8.2.7B/7.00/7.00/7.00",
+    "SENSOR_TYPE FSCAN",
+    "ROWS 4",
+    "COLS 3",
+    "ROW_SPACING 0.508 cm",
+    "COL_SPACING 0.508 cm",
+    "SENSEL_AREA 0.258064 cm2",
+    "NOISE_THRESHOLD 4",
+    "SECONDS_PER_FRAME 0.01",
+    "MICRO_SECOND 0",
+    "TIME Wed May 08 10:21:43 2024",
+    "SATURATION_PRESSURE 862 KPa",
+    "CALIBRATION_INFO Step Calibration, 2 points",
+    "CALIBRATION_POINT_1 250 N 1720 raw",
+    "CALIBRATION_POINT_2 500 N 3380 raw",
+    "UNITS KPa",
+    "START_FRAME 1",
+    "END_FRAME 6",
+    "MIRROR_ROW 0",
+    "MIRROR_COL 1",
+    "Date: 05/08/2024",
+    "COMMENTS: left insole",
+    "subject walked barefoot",
+]
+
+
+def test_export_tekscan_keeps_the_source_header_and_values_through_a_round_trip(tmp_path, capsys):
+    from gripnet.io.tekscan import read_tekscan
+
+    rng = np.random.default_rng(3)
+    mask = np.array([[0, 1, 1], [1, 1, 1], [1, 1, 0], [1, 1, 1]], bool)
+    lines = [*REAL_STYLE_HEADER, "ASCII_DATA @@"]
+    for f in range(1, 7):
+        lines.append(f"Frame {f}")
+        vals = rng.integers(0, 400, size=(4, 3))
+        lines += [
+            ",".join(str(v) if m else "B" for v, m in zip(r, mr, strict=True))
+            for r, mr in zip(vals, mask, strict=True)
+        ]
+        lines.append("")
+    src = tmp_path / "left.csv"
+    src.write_text("\n".join([*lines, "@@", ""]))
+    ds = tmp_path / "ds"
+    argv = ["import", "tekscan", str(src), "--meta", *META, "--into", str(ds), "--id", "left"]
+    assert main([*argv, "--no-label"]) == 0  # stored in psi, the default
+    out = tmp_path / "out.csv"
+    assert main(["export-tekscan", str(ds / "left"), str(out)]) == 0
+    a, b = read_tekscan(src, units="kPa"), read_tekscan(out, units="kPa")
+    assert b.header.pop("EXPORTED_BY").startswith("gripnet-")
+    assert b.header == a.header and b.header["VERSION"] == "7.66-16B"
+    assert b.header["COMMENTS"] == "left insole\nsubject walked barefoot"
+    assert "SATURATION_PRESSURE 862 KPa\n" in out.read_text()
+    np.testing.assert_array_equal(b.frames, a.frames)
+    data = lambda p: p.read_text().split("ASCII_DATA @@\n", 1)[1]  # noqa: E731
+    assert data(out) == data(src)  # KPa integers come back as the same text, mirrored as read
+    # and again: export -> import -> export changes nothing
+    assert (
+        main(
+            [
+                "import",
+                "tekscan",
+                str(out),
+                "--meta",
+                *META,
+                "--into",
+                str(tmp_path / "ds2"),
+                "--id",
+                "again",
+                "--no-label",
+            ]
+        )
+        == 0
+    )
+    out2 = tmp_path / "out2.csv"
+    assert main(["export-tekscan", str(tmp_path / "ds2" / "again"), str(out2)]) == 0
+    assert out2.read_text() == out.read_text()
+    psi = tmp_path / "psi.csv"
+    assert main(["export-tekscan", str(ds / "left"), str(psi), "--units", "psi"]) == 0
+    assert "UNITS PSI" in psi.read_text()
+    np.testing.assert_allclose(read_tekscan(psi, units="kPa").frames, a.frames, rtol=1e-5)
+    capsys.readouterr()
+    assert (
+        main(["export-tekscan", str(ds / "left"), str(tmp_path / "r.csv"), "--units", "raw"]) == 2
+    )
+    assert "cannot be written as raw" in capsys.readouterr().err

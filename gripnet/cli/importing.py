@@ -114,6 +114,13 @@ def register(subparsers: Any) -> None:
     et = subparsers.add_parser("export-tekscan", help="write a recording as a Tekscan ASCII movie")
     et.add_argument("recording", type=Path, metavar="RECORDING")
     et.add_argument("out", type=Path, metavar="OUT.csv")
+    et.add_argument(
+        "--units",
+        default=None,
+        type=str.lower,
+        choices=("psi", "kpa", "mpa", "raw"),
+        help="unit of the written values (default: the source movie's, else the recording's)",
+    )
     et.set_defaults(func=_run_export_tekscan)
     er = subparsers.add_parser("export-rosbag", help="write a recording as a rosbag2")
     er.add_argument("recording", type=Path, metavar="RECORDING")
@@ -176,7 +183,9 @@ def _run_tekscan(args: argparse.Namespace) -> int:
 
     movie = read_tekscan(args.file, units=args.units, allow_truncated=args.allow_truncated)
     meta = build_meta(
-        parse_meta_pairs(args.meta), source=str(args.file), extra={"tekscan_header": movie.header}
+        parse_meta_pairs(args.meta),
+        source=str(args.file),
+        extra={"tekscan_header": movie.header, "tekscan_source": movie.source_info()},
     )
     audio, rate = _audio(args)
     return _finish(
@@ -237,7 +246,7 @@ def _run_export_tekscan(args: argparse.Namespace) -> int:
     from gripnet.recording import load_recording
 
     rec = load_recording(args.recording)
-    write_tekscan_recording(rec, args.out)
+    write_tekscan_recording(rec, args.out, units=args.units)
     print(f"wrote     {args.out} ({rec.n_frames} frames)")
     return 0
 

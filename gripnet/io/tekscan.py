@@ -111,6 +111,8 @@ class TekscanMovie:
     ``header`` maps every header keyword to its parsed value; ``frame_numbers`` are the numbers
     of the ``Frame N`` lines; ``source_units`` is the unit the file was written in;
     ``warnings`` lists what was tolerated (a dropped truncated frame, gaps in the numbering).
+    ``source_integers`` says that the file held whole numbers where the frames were converted
+    to another unit, so that an export back in the source unit can write them whole again.
     """
 
     frames: np.ndarray
@@ -119,6 +121,12 @@ class TekscanMovie:
     frame_numbers: list[int]
     source_units: str
     warnings: list[str] = field(default_factory=list)
+    source_integers: bool = False
+
+    def source_info(self) -> dict[str, Any]:
+        """What an export needs to write the file's values back as they were (meta.json's
+        ``tekscan_source``)."""
+        return {"units": self.source_units, "integers": self.source_integers}
 
     @property
     def fps(self) -> float:
@@ -158,7 +166,8 @@ def _parse_value(raw: str) -> Any:
     if len(tokens) == 1 and _NUMBER_RE.match(tokens[0]):
         return int(tokens[0]) if _INT_RE.match(tokens[0]) else float(tokens[0])
     if len(tokens) == 2 and _NUMBER_RE.match(tokens[0]) and _UNIT_RE.match(tokens[1]):
-        return {"value": float(tokens[0]), "unit": tokens[1]}
+        number = int(tokens[0]) if _INT_RE.match(tokens[0]) else float(tokens[0])
+        return {"value": number, "unit": tokens[1]}  # "862 KPa" writes back as 862, not 862.0
     return raw
 
 
@@ -572,11 +581,15 @@ def read_tekscan(
     if mirror["MIRROR_COL"]:
         frames, grid = frames[:, :, ::-1], grid[:, ::-1]
     frames = np.ascontiguousarray(frames, dtype=np.float32)
-    frames = np.asarray(convert_pressure(frames, source_units, want_units), dtype=np.float32)
+    integers = False
+    if source_units != want_units:
+        # only a conversion loses what the text said; checked only then, as it costs a pass
+        integers = bool(np.array_equal(frames, np.rint(frames)))
+        frames = np.asarray(convert_pressure(frames, source_units, want_units), dtype=np.float32)
     layout = _layout_for(np.ascontiguousarray(grid), h.values, want_units, rate)
     for w in warnings_:
         log.warning("%s: %s", path, w)
-    return TekscanMovie(frames, layout, h.values, numbers, source_units, warnings_)
+    return TekscanMovie(frames, layout, h.values, numbers, source_units, warnings_, integers)
 
 
 def _layout_for(
@@ -1053,16 +1066,57 @@ def write_tekscan_recording(
     *,
     units: str | None = None,
     header: Mapping[str, Any] | None = None,
-    start_frame: int = 1,
+    start_frame: int | None = None,
     crlf: bool = False,
 ) -> Path:
-    """:func:`write_tekscan` for a :class:`~gripnet.recording.Recording` (frames and layout)."""
+    """:func:`write_tekscan` for a :class:`~gripnet.recording.Recording`, keeping its source.
+
+    A recording imported from a Tekscan movie keeps that movie's header in ``meta.json``
+    (``tekscan_header``): it is written back key for key (sensor type, spacing, sensel area,
+    calibration, date, comments, mirror flags, first frame number), with ``EXPORTED_BY``
+    added; only what the data fixes (ROWS, COLS, SECONDS_PER_FRAME, UNITS, START/END_FRAME)
+    is rewritten. ``header`` replaces the stored one. ``units`` defaults to the source's
+    unit, else the recording's; values that were whole numbers in the source unit are
+    written whole again when exported in that unit (the unit conversion at import only
+    added float32 round-off).
+    """
+    meta = recording.meta or {}
+    source_header = meta.get("tekscan_header") if header is None else header
+    source = meta.get("tekscan_source") or {}
+    layout = recording.layout
+    src_units = source.get("units")
+    if src_units is None and source_header and "UNITS" in source_header:
+        try:
+            src_units = normalise_unit(str(source_header["UNITS"]))
+        except LayoutError:
+            src_units = None
+    out_units = normalise_unit(units or src_units or layout.units)
+    if "raw" in (out_units, layout.units) and out_units != layout.units:
+        raise RecordingError(
+            f"{path}: the recording holds {layout.units} and cannot be written as "
+            f"{out_units}: no calibration is known between raw counts and pressures"
+        )
+    frames = np.asarray(recording.frames)
+    if out_units != layout.units:
+        converted = np.asarray(convert_pressure(frames, layout.units, out_units), np.float32)
+        if source.get("integers") and out_units == src_units:
+            whole = np.rint(converted)
+            if np.allclose(converted, whole, rtol=1e-5, atol=1e-4):
+                converted = whole
+        frames, layout = converted, layout.with_units(out_units)
+    out_header: dict[str, Any] | None = None
+    if source_header:
+        out_header = dict(source_header)
+        out_header["EXPORTED_BY"] = f"gripnet-{__version__}"
+    if start_frame is None:
+        first = (source_header or {}).get("START_FRAME")
+        start_frame = first if isinstance(first, int) and first >= 0 else 1
     return write_tekscan(
         path,
-        np.asarray(recording.frames),
-        recording.layout,
-        units=units,
-        header=header,
+        frames,
+        layout,
+        units=out_units,
+        header=out_header,
         start_frame=start_frame,
         crlf=crlf,
     )

@@ -92,7 +92,11 @@ def add_demonstrations(
 
                 movie = read_tekscan(path, units=units)
                 frames, layout = movie.frames, movie.layout
-                m = build_meta(pairs, source=str(path), extra={"tekscan_header": movie.header})
+                m = build_meta(
+                    pairs,
+                    source=str(path),
+                    extra={"tekscan_header": movie.header, "tekscan_source": movie.source_info()},
+                )
                 wav = path.with_suffix(".wav")
                 if wav.is_file():
                     from gripnet.io.wav import read_wav
