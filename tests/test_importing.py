@@ -542,3 +542,70 @@ def test_export_tekscan_keeps_the_source_header_and_values_through_a_round_trip(
         main(["export-tekscan", str(ds / "left"), str(tmp_path / "r.csv"), "--units", "raw"]) == 2
     )
     assert "cannot be written as raw" in capsys.readouterr().err
+
+
+def test_info_and_validate_agree_on_layouts_and_mirror_brings_a_left_hand_over(tmp_path, capsys):
+    from gripnet.io.tekscan import write_tekscan
+
+    rng = np.random.default_rng(5)
+    right = np.zeros((8, 5), bool)
+    right[1:7, 0:3] = True
+    right[2:5, 3] = True
+    left = right[:, ::-1]
+    files = {}
+    for name, mask in (("right", right), ("left", left), ("right2", right)):
+        lay = layout_from_mask(mask, fps=100.0, name="x")
+        frames = (rng.gamma(2.0, 1.0, (600, 8, 5)) * mask).astype(np.float32)
+        files[name] = write_tekscan(
+            tmp_path / f"{name}.csv", frames, lay, header={"SENSOR_TYPE": "FSCAN"}
+        )
+    meta = ["--meta", *META, "command_s=3.25"]
+
+    def imp(name, ds, *extra):
+        argv = ["import", "tekscan", str(files[name]), *meta, "--id", name, "--into", str(ds)]
+        assert main([*argv, *extra]) == 0, capsys.readouterr().err
+
+    mixed = tmp_path / "mixed"
+    for name in files:
+        imp(name, mixed)
+    capsys.readouterr()
+    assert main(["info", str(mixed)]) == 1
+    info = capsys.readouterr().out
+    assert info.count("layout   tekscan_FSCAN (8x5, 21 sensels") == 2
+    assert "2 different sensor layouts" in info and "`--mirror cols`" in info
+    assert main(["dataset", "validate", str(mixed)]) == 1
+    val = capsys.readouterr().out
+    assert (
+        "2 different sensor layouts" in val
+        and "re-import left with `--mirror cols` (its mask is the first layout's flipped left-right"
+        in val
+    )
+    one = tmp_path / "one"
+    imp("right", one)
+    imp("left", one, "--mirror", "cols")
+    capsys.readouterr()
+    assert main(["info", str(one)]) == 0
+    assert "tekscan_FSCAN (8x5, 21 sensels" in capsys.readouterr().out
+    assert main(["dataset", "validate", str(one)]) == 0
+    assert DatasetIndex.from_folder(one).layout.n_sensels == 21
+    # exported, the mirrored recording is the source file again
+    out = tmp_path / "left_again.csv"
+    assert main(["export-tekscan", str(one / "left"), str(out)]) == 0
+    strip = lambda p: p.read_text().split("ASCII_DATA @@\n", 1)[1]  # noqa: E731
+    assert strip(out) == strip(files["left"])
+
+
+def test_mirror_moves_region_cells_with_the_frames():
+    from gripnet.io.importer import mirror
+    from gripnet.sensors import tekscan_4256e_52x46
+
+    lay = tekscan_4256e_52x46()
+    frames = np.random.default_rng(0).random((3, *lay.shape)).astype(np.float32) * lay.mask
+    for how, axis in (("cols", 1), ("rows", 0)):
+        f2, l2 = mirror(frames, lay, how)
+        np.testing.assert_array_equal(
+            l2.region_mask("thumb_distal"), np.flip(lay.region_mask("thumb_distal"), axis)
+        )
+        np.testing.assert_array_equal(f2, np.flip(frames, axis + 1))
+        f3, l3 = mirror(f2, l2, how)
+        assert l3 == lay and np.array_equal(f3, frames)

@@ -92,13 +92,14 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _validate(args: argparse.Namespace) -> int:
+    from gripnet.data.layouts import layouts_problem
     from gripnet.data.manifest import DatasetFolder
     from gripnet.errors import GripnetError
     from gripnet.recording import load_recording
 
     ds = DatasetFolder(args.dataset)
     problems = []
-    layouts = set()
+    layouts = {}
     for r in ds.rows:
         folder = ds.recording_dir(r)
         try:
@@ -106,7 +107,7 @@ def _validate(args: argparse.Namespace) -> int:
         except GripnetError as exc:
             problems.append((r.id, str(exc)))
             continue
-        layouts.add((rec.layout.mask_hash, rec.layout.units, rec.layout.fps))
+        layouts[r.id] = rec.layout
         if rec.n_frames != r.n_frames or abs(rec.fps - r.fps) > 1e-9:
             problems.append(
                 (
@@ -116,13 +117,9 @@ def _validate(args: argparse.Namespace) -> int:
             )
         if rec.labels is None and (rec.meta.get("events") or {}).get("release_s") is None:
             problems.append((r.id, "not labelled (run `gripnet label`)"))
-    if len(layouts) > 1:
-        problems.append(
-            (
-                "(dataset)",
-                f"{len(layouts)} different sensor layouts (mask, units or fps); a dataset needs one",
-            )
-        )
+    layout_problem = layouts_problem(layouts, str(ds.root))
+    if layout_problem:
+        problems.append(("(dataset)", layout_problem))
     for rid, msg in problems:
         print(f"error     {rid}: {msg}")
     if args.repair:

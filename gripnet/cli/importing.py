@@ -47,6 +47,13 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--units", default="psi", help="store pressures in this unit (psi, kPa, MPa, raw)"
     )
+    p.add_argument(
+        "--mirror",
+        choices=("rows", "cols"),
+        default=None,
+        help="flip the frames across their rows (top-bottom) or cols (left-right): brings a "
+        "left hand's recordings onto a right hand's layout",
+    )
     p.add_argument("--no-label", action="store_true", help="do not label after importing")
 
 
@@ -148,10 +155,14 @@ def _finish(
     labels: Any = None,
     warnings: list[str] = (),
 ) -> int:
-    from gripnet.io.importer import import_recording
+    from gripnet.io.importer import import_recording, mirror
 
     for w in warnings:
         print(f"warning   {w}")
+    if args.mirror:
+        frames, layout = mirror(frames, layout, args.mirror)
+        # kept so that an export can write the source's orientation back
+        meta = {**meta, "mirrored": args.mirror}
     res = import_recording(
         args.into,
         frames,

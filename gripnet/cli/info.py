@@ -22,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from collections import Counter
 
+    from gripnet.data.layouts import describe, group_layouts, layouts_problem
     from gripnet.data.manifest import DatasetFolder
     from gripnet.sensors import SensorLayout
 
@@ -30,20 +31,20 @@ def run(args: argparse.Namespace) -> int:
     print(f"{ds.root}: {len(rows)} recording(s), {sum(r.n_frames for r in rows)} frames")
     if not rows:
         return 0
-    layouts = Counter()
+    layouts = {}
     labelled = []
     for r in rows:
         meta = ds.meta(r)
-        layout = SensorLayout.from_dict(meta["layout"], source=r.id)
-        layouts[(layout.name, layout.shape, layout.n_sensels, layout.units, layout.fps)] += 1
+        layouts[r.id] = SensorLayout.from_dict(meta["layout"], source=r.id)
         if (meta.get("events") or {}).get("release_s") is not None:
             labelled.append(r.id)
-    for (name, shape, n, units, fps), count in layouts.items():
-        print(
-            f"layout {name}: {shape[0]}x{shape[1]} grid, {n} sensels, {units}, {fps:g} Hz ({count} recordings)"
-        )
+    for layout, ids in group_layouts(layouts):
+        print(f"layout   {describe(layout)}: {len(ids)} recording(s)")
+    problem = layouts_problem(layouts, str(ds.root))
+    if problem:
+        print(f"error    {problem}")
     for col in ("user", "object", "setting"):
         c = Counter(getattr(r, col) for r in rows)
         print(f"{col + 's':<9}" + ", ".join(f"{k} ({v})" for k, v in sorted(c.items())))
     print(f"labelled {len(labelled)}/{len(rows)}")
-    return 0
+    return 1 if problem else 0

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from gripnet.data.layouts import layout_key
 from gripnet.data.manifest import DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, LabelingError, LayoutError, RecordingError
 from gripnet.labeling.rule import frame_labels
@@ -296,10 +297,6 @@ def _check_labels(labels: np.ndarray, n_frames: int, source: str) -> np.ndarray:
     return out
 
 
-def _layout_key(layout: SensorLayout) -> tuple[str, str, float]:
-    return (layout.mask_hash, layout.units, float(layout.fps))
-
-
 class DatasetIndex:
     """The labelled recordings of one dataset folder, sharing one sensor layout.
 
@@ -349,14 +346,15 @@ class DatasetIndex:
                 raise DatasetError(str(exc)) from None
             if layout is None:
                 layout, first_id = rec_layout, row.id
-            elif _layout_key(rec_layout) != _layout_key(layout):
+            elif layout_key(rec_layout) != layout_key(layout):
                 raise DatasetError(
                     f"{source}: sensor layout {rec_layout.name!r} ({rec_layout.shape[0]}x"
                     f"{rec_layout.shape[1]}, mask {rec_layout.mask_hash[:12]}, {rec_layout.units}, "
                     f"{rec_layout.fps:g} Hz) differs from {layout.name!r} ({layout.shape[0]}x"
                     f"{layout.shape[1]}, mask {layout.mask_hash[:12]}, {layout.units}, "
                     f"{layout.fps:g} Hz) of recording {first_id!r}: all recordings of a dataset "
-                    "must share one layout, unit and frame rate"
+                    "must share one layout, unit and frame rate; `gripnet dataset validate` "
+                    "lists the layouts and how to proceed"
                 )
             for key in ("user", "object", "location", "gesture", "orientation", "hand_relation"):
                 if meta[key] != getattr(row, key):

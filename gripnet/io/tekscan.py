@@ -1075,7 +1075,8 @@ def write_tekscan_recording(
     (``tekscan_header``): it is written back key for key (sensor type, spacing, sensel area,
     calibration, date, comments, mirror flags, first frame number), with ``EXPORTED_BY``
     added; only what the data fixes (ROWS, COLS, SECONDS_PER_FRAME, UNITS, START/END_FRAME)
-    is rewritten. ``header`` replaces the stored one. ``units`` defaults to the source's
+    is rewritten; a recording flipped at import (``--mirror``) is flipped back. ``header``
+    replaces the stored one. ``units`` defaults to the source's
     unit, else the recording's; values that were whole numbers in the source unit are
     written whole again when exported in that unit (the unit conversion at import only
     added float32 round-off).
@@ -1097,6 +1098,10 @@ def write_tekscan_recording(
             f"{out_units}: no calibration is known between raw counts and pressures"
         )
     frames = np.asarray(recording.frames)
+    if meta.get("mirrored"):  # flipped at import: the source's header describes it unflipped
+        from gripnet.io.importer import mirror
+
+        frames, layout = mirror(frames, layout, str(meta["mirrored"]))
     if out_units != layout.units:
         converted = np.asarray(convert_pressure(frames, layout.units, out_units), np.float32)
         if source.get("integers") and out_units == src_units:
