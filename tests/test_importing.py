@@ -609,3 +609,43 @@ def test_mirror_moves_region_cells_with_the_frames():
         np.testing.assert_array_equal(f2, np.flip(frames, axis + 1))
         f3, l3 = mirror(f2, l2, how)
         assert l3 == lay and np.array_equal(f3, frames)
+
+
+@pytest.mark.parametrize("storage", [None, "sqlite3"])
+def test_cli_rosbag_export_and_import_round_trip_in_both_storages(tmp_path, capsys, storage):
+    x, mask, labels = glove_movie()
+    np.save(tmp_path / "g.npy", x)
+    np.save(tmp_path / "labels.npy", labels)
+    ds = tmp_path / "ds"
+    argv = ["import", "arrays", str(tmp_path / "g.npy"), "--fps", "7", "--meta", *META]
+    assert (
+        main([*argv, "--labels", str(tmp_path / "labels.npy"), "--into", str(ds), "--id", "g"]) == 0
+    )
+    bag = tmp_path / "bag"
+    extra = [] if storage is None else ["--storage", storage]
+    assert main(["export-rosbag", str(ds / "g"), str(bag), *extra]) == 0
+    want = storage or "mcap"  # the ROS 2 default since Iron
+    assert f"{want} storage" in capsys.readouterr().out
+    assert f"storage_identifier: {want}" in (bag / "metadata.yaml").read_text()
+    back = tmp_path / "back"
+    assert (
+        main(
+            [
+                "import",
+                "rosbag",
+                str(bag),
+                "--meta",
+                *META,
+                "--into",
+                str(back),
+                "--id",
+                "g",
+                "--no-label",
+            ]
+        )
+        == 0
+    )
+    assert "140 frames at 7 Hz, 32x32 grid, 548 sensels" in capsys.readouterr().out
+    np.testing.assert_array_equal(
+        np.load(back / "g" / "frames.npy"), np.load(ds / "g" / "frames.npy")
+    )

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import small_layout
-from rosbags.rosbag2 import Writer
+from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from gripnet.errors import GripnetError, RecordingError
@@ -48,8 +48,11 @@ def _assert_times(movie: BagMovie, fps: float) -> None:
 # -- hand-made bags ----------------------------------------------------------------------------
 
 
-def _bag(path: Path, topics: dict[str, tuple[str, list[tuple[int, object]]]]) -> Path:
-    with Writer(path, version=9) as writer:
+def _bag(
+    path: Path, topics: dict[str, tuple[str, list[tuple[int, object]]]], storage: str = "sqlite3"
+) -> Path:
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as writer:
         for topic, (msgtype, msgs) in topics.items():
             conn = writer.add_connection(topic, msgtype, typestore=STORE)
             for stamp, msg in msgs:
@@ -109,14 +112,19 @@ LAYOUTS = {"tekscan": tekscan_4256e_52x46, "small": small_layout}
 KINDS = [(IMAGE, np.float32), (IMAGE, np.uint16), (FLOAT32_MULTIARRAY, np.float32)]
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 @pytest.mark.parametrize("layout_name", sorted(LAYOUTS))
 @pytest.mark.parametrize(("msg_type", "dtype"), KINDS)
-def test_round_trip_is_exact(tmp_path, layout_name, msg_type, dtype):
+def test_round_trip_is_exact(tmp_path, layout_name, msg_type, dtype, storage):
     layout = LAYOUTS[layout_name]()
     frames = _frames(layout, 12, dtype)
     fps = 30.0  # 1e9 / 30 is not whole: exercises the nanosecond rounding
-    out = write_rosbag(tmp_path / "bag", frames, fps, msg_type=msg_type, start_ns=EPOCH_NS)
+    out = write_rosbag(
+        tmp_path / "bag", frames, fps, msg_type=msg_type, start_ns=EPOCH_NS, storage=storage
+    )
     assert out == tmp_path / "bag" and (out / "metadata.yaml").is_file()
+    assert f"storage_identifier: {storage}" in (out / "metadata.yaml").read_text()
+    assert (out / f"bag.{'mcap' if storage == 'mcap' else 'db3'}").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]  # no temporary left over
 
     movie = read_rosbag(out)
@@ -129,6 +137,57 @@ def test_round_trip_is_exact(tmp_path, layout_name, msg_type, dtype):
     assert movie.mask.dtype == bool and np.array_equal(movie.mask, layout.mask)
     assert movie.warnings == []
     assert movie.audio is None and movie.sample_rate is None
+
+
+def _png(cells: np.ndarray) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(cells).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _compressed(data: bytes, fmt: str, stamp_ns: int):
+    return T["sensor_msgs/msg/CompressedImage"](
+        header=T["std_msgs/msg/Header"](stamp=_stamp(stamp_ns), frame_id="glove"),
+        format=fmt,
+        data=np.frombuffer(data, np.uint8),
+    )
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+@pytest.mark.parametrize(
+    ("dtype", "fmt"), [(np.uint16, "mono16; png compressed "), (np.uint8, "png")]
+)
+def test_compressed_png_maps_are_read_from_both_storages(tmp_path, storage, dtype, fmt):
+    layout = small_layout()
+    frames = _frames(layout, 8, dtype)
+    msgs = [
+        (EPOCH_NS + i * 50_000_000, _compressed(_png(f), fmt, EPOCH_NS + i * 50_000_000))
+        for i, f in enumerate(frames)
+    ]
+    bag = _bag(
+        tmp_path / "bag", {"/haptic_map": ("sensor_msgs/msg/CompressedImage", msgs)}, storage
+    )
+    movie = read_rosbag(bag)
+    assert movie.topic_type == "sensor_msgs/msg/CompressedImage" and movie.frames.dtype == dtype
+    np.testing.assert_array_equal(movie.frames, frames)
+    assert movie.fps == pytest.approx(20.0) and np.array_equal(movie.mask, layout.mask)
+
+
+def test_compressed_jpeg_and_colour_png_are_refused(tmp_path):
+    jpeg = [(0, _compressed(b"\xff\xd8\xff", "jpeg", 0))]
+    bag = _bag(tmp_path / "j", {"/haptic_map": ("sensor_msgs/msg/CompressedImage", jpeg)})
+    assert "message 0: CompressedImage format 'jpeg' is not png" in _err(bag)
+    rgb = np.zeros((4, 5, 3), np.uint8)
+    col = [(0, _compressed(_png(rgb), "png", 0))]
+    bag = _bag(tmp_path / "c", {"/haptic_map": ("sensor_msgs/msg/CompressedImage", col)})
+    assert "PNG mode RGB; expected one channel" in _err(bag)
+    junk = [(0, _compressed(b"not a png", "png", 0))]
+    bag = _bag(tmp_path / "x", {"/haptic_map": ("sensor_msgs/msg/CompressedImage", junk)})
+    assert "cannot decode the PNG data" in _err(bag)
 
 
 def test_mask_comes_from_the_layout_when_given(tmp_path):
@@ -344,10 +403,13 @@ def test_missing_and_unreadable_bags(tmp_path):
     garbage = tmp_path / "junk.db3"
     garbage.write_bytes(b"this is not sqlite" * 10)
     assert _err(garbage).startswith(f"{garbage}: not a readable rosbag2 (")
-    cut = write_rosbag(tmp_path / "cut", np.ones((60, 46, 52), np.float32), 10.0)
-    db = cut / "cut.db3"
-    db.write_bytes(db.read_bytes()[: db.stat().st_size // 2])
-    assert _err(cut).startswith(f"{cut}: not a readable rosbag2 (")
+    for storage, suffix in (("sqlite3", "db3"), ("mcap", "mcap")):
+        cut = write_rosbag(
+            tmp_path / f"cut_{storage}", np.ones((60, 46, 52), np.float32), 10.0, storage=storage
+        )
+        db = cut / f"{cut.name}.{suffix}"
+        db.write_bytes(db.read_bytes()[: db.stat().st_size // 2])
+        assert _err(cut).startswith(f"{cut}: not a readable rosbag2 ("), storage
     other = tmp_path / "frames.npy"
     other.write_bytes(b"\x93NUMPY")
     assert "not a readable rosbag2" in _err(other)
@@ -371,7 +433,8 @@ def test_unsupported_message_type(tmp_path):
     bag = _bag(tmp_path / "bag", {"/haptic_map": ("std_msgs/msg/String", msgs)})
     assert _err(bag) == (
         f"{bag}: topic '/haptic_map' carries std_msgs/msg/String; "
-        "expected sensor_msgs/msg/Image or std_msgs/msg/Float32MultiArray"
+        "expected sensor_msgs/msg/Image, sensor_msgs/msg/CompressedImage or "
+        "std_msgs/msg/Float32MultiArray"
     )
 
 

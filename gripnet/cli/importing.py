@@ -111,7 +111,11 @@ def register(subparsers: Any) -> None:
     )
     _common(a)
     a.set_defaults(func=_run_arrays)
-    r = sub.add_parser("rosbag", help="rosbag2 of sensor_msgs/Image or Float32MultiArray maps")
+    r = sub.add_parser(
+        "rosbag",
+        help="rosbag2 (mcap or sqlite3) of sensor_msgs/Image, CompressedImage (png) or "
+        "Float32MultiArray maps",
+    )
     r.add_argument("bag", type=Path, metavar="BAG")
     r.add_argument("--topic", default="/haptic_map")
     r.add_argument("--audio-topic", default=None)
@@ -133,6 +137,12 @@ def register(subparsers: Any) -> None:
     er.add_argument("recording", type=Path, metavar="RECORDING")
     er.add_argument("out", type=Path, metavar="OUT_BAG")
     er.add_argument("--topic", default="/haptic_map")
+    er.add_argument(
+        "--storage",
+        choices=("mcap", "sqlite3"),
+        default="mcap",
+        help="rosbag2 storage (default mcap, the ROS 2 default since Iron)",
+    )
     er.set_defaults(func=_run_export_rosbag)
 
 
@@ -267,6 +277,6 @@ def _run_export_rosbag(args: argparse.Namespace) -> int:
     from gripnet.recording import load_recording
 
     rec = load_recording(args.recording, audio=True)
-    write_rosbag_recording(rec, args.out, topic=args.topic)
-    print(f"wrote     {args.out} ({rec.n_frames} frames on {args.topic})")
+    write_rosbag_recording(rec, args.out, topic=args.topic, storage=args.storage)
+    print(f"wrote     {args.out} ({rec.n_frames} frames on {args.topic}, {args.storage} storage)")
     return 0

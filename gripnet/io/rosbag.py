@@ -1,16 +1,18 @@
 """ROS 2 bags (rosbag2) of pressure maps, with an optional audio track, read and written.
 
-Gloves driven from ROS publish one pressure map per message. Two message types are read:
+Gloves driven from ROS publish one pressure map per message. Three message types are read:
 
 * ``sensor_msgs/msg/Image`` with encoding ``32FC1`` (float32), ``mono16`` / ``16UC1``
   (uint16) or ``mono8`` / ``8UC1`` (uint8). ``is_bigendian`` and ``step`` (row padding) are
   honoured; frames keep the dtype they were published in.
+* ``sensor_msgs/msg/CompressedImage`` in ``png`` format (``png``, ``mono16; png compressed``,
+  as ``image_transport`` writes it): one channel of 8 or 16 bits. JPEG is lossy and refused.
 * ``std_msgs/msg/Float32MultiArray`` whose ``layout.dim`` has two entries, rows then cols.
   ``layout.data_offset`` is honoured, and cell ``(i, j)`` is read at
   ``data_offset + dim[1].stride * i + j`` as the message's documentation defines it; a zero
   ``dim[1].stride`` (many publishers leave strides unset) means rows are packed.
 
-Timestamps: ``Image`` frames are timed by ``header.stamp``, the sensor's capture time, unless
+Timestamps: ``Image`` and ``CompressedImage`` frames are timed by ``header.stamp``, the sensor's capture time, unless
 every message carries the same stamp (a publisher that never sets it), in which case the
 frames fall back to the bag's receive timestamps, with a warning. ``Float32MultiArray`` has no
 header, so its frames always use the receive timestamps. Times are seconds from the first frame
@@ -27,7 +29,9 @@ trimmed so that sample 0 lies at the first frame's receive timestamp, matching a
 folder's convention that audio and frames start together. The ROS 2 typestores that rosbags
 ships have no audio message types, so no other audio type is read.
 
-Bags are written in rosbag2's sqlite3 storage (the rosbag2 default), message ``i`` at
+Both rosbag2 storages are read, chosen by the bag's ``metadata.yaml`` (or a bare file's
+suffix): MCAP, the ROS 2 default since Iron, and sqlite3. Bags are written in MCAP unless
+``storage="sqlite3"`` is asked for, message ``i`` at
 ``start_ns + round(i * 1e9 / fps)`` with the same ``header.stamp``, through a temporary folder
 so that a failed write leaves nothing behind.
 """
@@ -62,7 +66,10 @@ __all__ = [
 
 IMAGE = "sensor_msgs/msg/Image"
 FLOAT32_MULTIARRAY = "std_msgs/msg/Float32MultiArray"
-FRAME_TYPES = (IMAGE, FLOAT32_MULTIARRAY)
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+FRAME_TYPES = (IMAGE, COMPRESSED_IMAGE, FLOAT32_MULTIARRAY)
+WRITE_TYPES = (IMAGE, FLOAT32_MULTIARRAY)
+STORAGES = ("mcap", "sqlite3")
 
 # Image encodings (lower case, as compared) -> little-endian dtype of one cell.
 _ENCODINGS: dict[str, np.dtype] = {
@@ -175,7 +182,8 @@ def read_rosbag(
             msgtype, conns = _topic_messages(topics, path, topic, "pressure")
             if msgtype not in FRAME_TYPES:
                 raise RecordingError(
-                    f"{path}: topic {topic!r} carries {msgtype}; expected {' or '.join(FRAME_TYPES)}"
+                    f"{path}: topic {topic!r} carries {msgtype}; expected "
+                    f"{', '.join(FRAME_TYPES[:-1])} or {FRAME_TYPES[-1]}"
                 )
             frames, recv_ns, stamp_ns = _read_frames(reader, conns, store, path, topic, msgtype)
             audio_chunks: list[tuple[int, np.ndarray, str | None]] = []
@@ -270,8 +278,8 @@ def _read_frames(
     for where, timestamp, msg in _messages(
         reader, conns, store, msgtype, f"{path}: topic {topic!r}"
     ):
-        if msgtype == IMAGE:
-            frame = decode_image(msg, where)
+        if msgtype in (IMAGE, COMPRESSED_IMAGE):
+            frame = decode_image(msg, where) if msgtype == IMAGE else decode_png(msg, where)
             stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
         else:
             frame = decode_multiarray(msg, where)
@@ -290,7 +298,7 @@ def _read_frames(
     return (
         np.stack(frames),
         np.asarray(recv, dtype=np.int64),
-        np.asarray(stamps, dtype=np.int64) if msgtype == IMAGE else None,
+        np.asarray(stamps, dtype=np.int64) if msgtype != FLOAT32_MULTIARRAY else None,
     )
 
 
@@ -326,6 +334,42 @@ def decode_image(msg: Any, where: str) -> np.ndarray:
     # Cut the row padding off before reinterpreting the bytes as cells.
     cells = np.ascontiguousarray(data[: step * rows].reshape(rows, step)[:, :row_bytes])
     return cells.view(dtype).reshape(rows, cols).astype(dtype.newbyteorder("="))
+
+
+def decode_png(msg: Any, where: str) -> np.ndarray:
+    """One ``sensor_msgs/CompressedImage`` pressure map in PNG format as a 2-D array."""
+    fmt = str(msg.format)
+    if "png" not in fmt.lower():
+        raise RecordingError(
+            f"{where}: CompressedImage format {fmt!r} is not png; only png maps are read "
+            "(jpeg is lossy: its pressures are not the sensor's)"
+        )
+    import io
+
+    from PIL import Image, UnidentifiedImageError
+
+    raw = msg.data
+    data = raw if isinstance(raw, bytes | bytearray) else np.asarray(raw, np.uint8).tobytes()
+    try:
+        with Image.open(io.BytesIO(data)) as img:
+            if img.format != "PNG":
+                raise RecordingError(f"{where}: CompressedImage data is {img.format}, not PNG")
+            if img.mode not in ("L", "I;16", "I;16B", "I"):
+                raise RecordingError(
+                    f"{where}: PNG mode {img.mode}; expected one channel of 8 or 16 bits"
+                )
+            arr = np.array(img)
+    except (UnidentifiedImageError, OSError, ValueError) as exc:
+        if isinstance(exc, RecordingError):
+            raise
+        raise RecordingError(f"{where}: cannot decode the PNG data ({exc})") from None
+    if arr.ndim != 2 or 0 in arr.shape:
+        raise RecordingError(f"{where}: PNG is not a single-channel map (shape {arr.shape})")
+    if arr.dtype.kind in "iu" and arr.dtype != np.uint8:
+        if arr.min() < 0 or arr.max() > np.iinfo(np.uint16).max:
+            raise RecordingError(f"{where}: PNG values outside 16 bits")
+        arr = arr.astype(np.uint16)
+    return arr
 
 
 def decode_multiarray(msg: Any, where: str) -> np.ndarray:
@@ -493,8 +537,10 @@ def write_rosbag(
     sample_rate: int | None = None,
     audio_topic: str = "/audio",
     overwrite: bool = False,
+    storage: str = "mcap",
 ) -> Path:
-    """Write ``frames`` ``[T, rows, cols]`` as a rosbag2 folder (sqlite3 storage) at ``path``.
+    """Write ``frames`` ``[T, rows, cols]`` as a rosbag2 folder at ``path``, in ``storage``
+    ``"mcap"`` (the ROS 2 default since Iron) or ``"sqlite3"``.
 
     Message ``i`` is stamped ``start_ns + round(i * 1e9 / fps)``, both as the bag timestamp
     and, for Image, as ``header.stamp``. As Image, float frames are stored as ``32FC1``
@@ -506,6 +552,10 @@ def write_rosbag(
     folder that replaces ``path`` only when complete. Returns ``path``.
     """
     path = Path(path)
+    if storage not in STORAGES:
+        raise RecordingError(
+            f"{path}: storage must be one of {'|'.join(STORAGES)}, got {storage!r}"
+        )
     frames = _frames_to_write(frames, msg_type, path)
     try:
         rate = float(fps)
@@ -522,15 +572,16 @@ def write_rosbag(
     if path.exists() and not overwrite:
         raise RecordingError(f"{path}: already exists (pass overwrite=True to replace it)")
 
-    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2 import StoragePlugin, Writer
 
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     store = typestore()
     start_ns = int(start_ns)
     with atomic_dir(path) as tmp:
         # rosbags creates the bag folder itself and names the database after it, so the bag is
         # built one level down under the final name and its files are moved up.
         inner = tmp / path.name
-        with Writer(inner, version=Writer.VERSION_LATEST) as writer:
+        with Writer(inner, version=Writer.VERSION_LATEST, storage_plugin=plugin) as writer:
             conn = writer.add_connection(topic, msg_type, typestore=store)
             audio_conn = (
                 writer.add_connection(audio_topic, FLOAT32_MULTIARRAY, typestore=store)
@@ -564,9 +615,9 @@ def write_rosbag_recording(recording: Recording, path: str | os.PathLike[str], *
 
 
 def _frames_to_write(frames: np.ndarray, msg_type: str, path: Path) -> np.ndarray:
-    if msg_type not in FRAME_TYPES:
+    if msg_type not in WRITE_TYPES:
         raise RecordingError(
-            f"{path}: cannot write message type {msg_type!r}; expected {' or '.join(FRAME_TYPES)}"
+            f"{path}: cannot write message type {msg_type!r}; expected {' or '.join(WRITE_TYPES)}"
         )
     frames = np.asarray(frames)
     if frames.ndim != 3 or 0 in frames.shape:
