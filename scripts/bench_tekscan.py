@@ -1,5 +1,6 @@
 #!/usr/bin/env python
-"""Reading a Tekscan ASCII movie: ``read_tekscan`` against ``numpy.loadtxt`` on the same data.
+"""Reading a Tekscan ASCII movie: ``read_tekscan`` against ``pandas.read_csv`` and
+``numpy.loadtxt`` on the same data.
 
     python scripts/bench_tekscan.py                 # 60 s at 100 Hz on the 52 x 46 grid
     python scripts/bench_tekscan.py --seconds 10 --repeat 5
@@ -9,14 +10,17 @@ with two decimals, about 40% zeros, masked cells ``B`` -- with ``write_tekscan``
 best of ``--repeat`` runs each:
 
 * ``read_tekscan``: the whole file, header to closing ``@@``, validated, frames ``[T, 46, 52]``;
+* ``pandas.read_csv (data rows)``: pandas' C parser on the data rows of the same file: header
+  skipped, ``Frame`` lines taken as comments, ``B`` read as NaN, float32, stopped before the
+  closing ``@@`` (pandas is a benchmark-only dependency: ``pip install gripnet[bench]``);
 * ``loadtxt (data rows only)``: ``numpy.loadtxt`` on the data rows alone, already cut out of the
   file with ``B`` replaced by ``nan`` (that preparation is not timed): loadtxt's best case;
 * ``loadtxt (whole file)``: read the file, replace ``B`` by ``nan``, and ``numpy.loadtxt`` with
   the header skipped and the ``Frame`` / ``@@`` lines taken as comments.
 
 MB/s is the movie file's size over the time, for every method, so the rows compare directly;
-"vs baseline" divides by the faster loadtxt time (below 1 is faster). All three results are
-checked to agree before the table is printed.
+"vs pandas" is how many times faster than the pandas call a method is (above 1 is faster).
+All results are checked to agree before the table is printed.
 """
 
 from __future__ import annotations
@@ -103,8 +107,24 @@ def main() -> None:
             )
             return out.reshape(-1, rows, cols)
 
+        def pandas_rows() -> np.ndarray:
+            import pandas as pd
+
+            out = pd.read_csv(
+                path,
+                skiprows=header_lines,
+                header=None,
+                comment="F",  # the 'Frame N' lines; no data cell holds an F
+                na_values=["B"],
+                nrows=n_frames * rows,  # stop before the closing '@@'
+                dtype=np.float32,
+                engine="c",
+            ).to_numpy()
+            return out.reshape(-1, rows, cols)
+
         results = {
             "read_tekscan": best_of(args.repeat, lambda: read_tekscan(path).frames),
+            "pandas.read_csv (data rows)": best_of(args.repeat, pandas_rows),
             "loadtxt (data rows only)": best_of(args.repeat, loadtxt_rows),
             "loadtxt (whole file)": best_of(args.repeat, loadtxt_file),
         }
@@ -113,10 +133,10 @@ def main() -> None:
         got = np.nan_to_num(np.asarray(out), nan=0.0)
         if not np.array_equal(got, frames):
             raise SystemExit(f"{name} does not give back the frames that were written")
-    baseline = min(results["loadtxt (data rows only)"][0], results["loadtxt (whole file)"][0])
-    print(f"\n{'method':<26} {'seconds':>8} {'MB/s':>8} {'vs baseline':>12}")
+    baseline = results["pandas.read_csv (data rows)"][0]
+    print(f"\n{'method':<28} {'seconds':>8} {'MB/s':>8} {'vs pandas':>10}")
     for name, (secs, _) in results.items():
-        print(f"{name:<26} {secs:>8.3f} {size_mb / secs:>8.1f} {secs / baseline:>12.2f}")
+        print(f"{name:<28} {secs:>8.3f} {size_mb / secs:>8.1f} {baseline / secs:>10.2f}")
 
 
 if __name__ == "__main__":

@@ -265,16 +265,54 @@ def test_indented_frame_lines(tmp_path):
 
 
 def test_frames_between_first_and_last_take_the_bulk_path(tmp_path, monkeypatch):
-    # Speed relies on this: only frames that differ in layout are parsed cell by cell.
+    # Speed relies on this: a file whose frames are all laid out like the first is read in
+    # one pass after its first frame (cell by cell); a comma-padded one goes frame by frame,
+    # where only the first and the last frame are parsed cell by cell.
     calls: list[int] = []
     parse = tekscan._parse_block
     monkeypatch.setattr(tekscan, "_parse_block", lambda *a, **k: calls.append(1) or parse(*a, **k))
     lines = [h if not h.startswith("END_FRAME") else "END_FRAME 30" for h in movie_lines(30)]
     padded = [f"{ln},," if ln.count(",") == COLS - 1 else ln for ln in lines]
-    for variant, eol in ((lines, "\n"), (lines, "\r\n"), (padded, "\n")):
+    for variant, eol, n_parsed in ((lines, "\n", 1), (lines, "\r\n", 1), (padded, "\n", 2)):
         calls.clear()
-        assert np.array_equal(read_tekscan(save(tmp_path, variant, eol=eol)).frames, expected(30))
-        assert len(calls) == 2
+        mv = read_tekscan(save(tmp_path, variant, eol=eol))
+        assert np.array_equal(mv.frames, expected(30)) and mv.frame_numbers == list(range(1, 31))
+        assert len(calls) == n_parsed
+
+
+def _uniform_args(path: Path) -> tuple:
+    raw = path.read_bytes().replace(b"\r\n", b"\n")  # as read_tekscan hands it on
+    m = tekscan._ASCII_DATA_RE.search(raw)
+    return raw, m.end(), raw.count(b"\n", 0, m.start()) + 2, ROWS, COLS
+
+
+def test_the_one_pass_read_gives_what_the_frame_by_frame_read_gives(tmp_path, monkeypatch):
+    """Negative zero, a gap in the numbering, no blank lines; exponents, CRLF: both ways."""
+    lines = movie_lines(12, blank=None)
+    lines = [h if not h.startswith("END_FRAME") else "END_FRAME 12" for h in lines]
+    set_cell(lines, 7, 2, 2, "-0")
+    lines[line_of(lines, 9) - 1] = "Frame 99"  # numbering gap: a warning either way
+    with_exponent = list(lines)
+    set_cell(with_exponent, 4, 0, 1, "1.5e-07")
+    same_exponent = list(lines)
+    for f in range(1, 13):
+        set_cell(same_exponent, 99 if f == 9 else f, 1, 1, f"{f}.5E-3")
+    uniform = tekscan._read_uniform
+    for variant, eol, one_pass in (
+        (same_exponent, "\n", True),
+        (lines, "\n", True),
+        (lines, "\r\n", True),
+        (with_exponent, "\n", False),
+    ):
+        path = save(tmp_path, variant, eol=eol)
+        assert (uniform(*_uniform_args(path)) is not None) == one_pass
+        fast = read_tekscan(path)
+        monkeypatch.setattr(tekscan, "_read_uniform", lambda *a, **k: None)
+        slow = read_tekscan(path)
+        monkeypatch.setattr(tekscan, "_read_uniform", uniform)
+        assert fast.frames.tobytes() == slow.frames.tobytes()
+        assert fast.frame_numbers == slow.frame_numbers and 99 in fast.frame_numbers
+        assert fast.warnings == slow.warnings and "frame 99 at line" in fast.warnings[0]
 
 
 def test_at_at_on_its_own_line_and_text_after_the_closing_marker(tmp_path):

@@ -25,8 +25,13 @@ data. What real exports vary in, and how it is read:
   for the simplest rate that prints the same (``0.0333333`` is 30 Hz, ``0.00666667`` 150 Hz);
   a shorter or a full-precision period is taken as exact.
 
-The reader is built for long movies (a minute at 100 Hz is ~30 MB of text). The first and the
-last frame are parsed cell by cell. Every other frame whose commas, line breaks and ``B``
+The reader is built for long movies (a minute at 100 Hz is ~30 MB of text). A file whose every
+frame is laid out like the first (what exports are) is read in a few passes over the whole
+text: the first frame cell by cell, then a check that the text with the number bytes deleted
+is the first frame's repeated, and one ``numpy.loadtxt`` call for all numbers (about twice
+``pandas.read_csv`` on the data rows alone, ``scripts/bench_tekscan.py``). Any other file, and
+any file that fails a check, is read frame by frame as follows, which is also what words
+every error. The first and the last frame are parsed cell by cell. Every other frame whose commas, line breaks and ``B``
 cells are byte for byte those of the first (compared on the text with the digits deleted) is
 checked in bulk, and the numbers of all such frames are converted in one ``numpy.loadtxt``
 call. A frame that differs is parsed cell by cell, so an odd frame costs time, not
@@ -400,12 +405,16 @@ def _bulk_floats(text: bytes, sep: str) -> np.ndarray | None:
         return None
 
 
-def _bulk_rows(text: bytes) -> np.ndarray | None:
-    """One row of float32 per line of whitespace-separated numbers, or None if any is bad."""
+def _bulk_rows(text: bytes, dtype: type = np.float32, **kw: Any) -> np.ndarray | None:
+    """One row of numbers per line of whitespace-separated numbers, or None if any is bad.
+
+    float64 converts faster than float32, and loadtxt's float32 is float64 rounded: both
+    give the same float32 values.
+    """
     # loadtxt's C tokenizer converts about twice as fast as np.fromstring, and it checks that
     # every line holds the same count of numbers.
     try:
-        return np.loadtxt(io.BytesIO(text), dtype=np.float32, comments=None, ndmin=2)
+        return np.loadtxt(io.BytesIO(text), dtype=dtype, comments=None, ndmin=2, **kw)
     except ValueError:
         return None
 
@@ -421,7 +430,7 @@ def _strip_trailing_commas(body: bytes) -> bytes:
     return body.rstrip(b",")
 
 
-def _b_cells_are_whole(text: bytes, block: int = 1 << 20) -> bool:
+def _b_cells_are_whole(text: bytes | memoryview, block: int = 1 << 20) -> bool:
     """True when every ``B`` in ``text`` sits between commas / line ends (``1B`` is a bad cell)."""
     a = np.frombuffer(text, dtype=np.uint8)
     # Block by block (overlapping by one byte): a few small arrays that stay in cache, instead
@@ -621,6 +630,9 @@ def _read_frames(
 
     ``raw[begin:]`` is the data section; ``data_line`` the line number of its first line.
     """
+    uniform = _read_uniform(raw, begin, data_line, rows, cols)
+    if uniform is not None:
+        return uniform
     args = (data_line, rows, cols, path, allow_truncated)
     lead, chunks = _split_frames(raw, begin, path, warnings_, indented=False)
     found: list[str] = []
@@ -633,6 +645,94 @@ def _read_frames(
         out = _parse_frames(lead, chunks, *args, found, resplit=False)
     warnings_ += found
     return out
+
+
+# The uniform path's text for loadtxt: each 'Frame N' line starts a line of its frame's
+# numbers (N first). Exponent-free data lets one translate turn 'Frame' into that line break;
+# otherwise 'Frame' is replaced by \x01 first.
+_UNIFORM_TABLE = bytes.maketrans(b",B\n\x01", b"   \n")
+# ... and with no exponent anywhere, on the whole file: the header ends up in lines to skip,
+# '@@' ends the last frame's line.
+_UNIFORM_NO_E_TABLE = bytes.maketrans(b",B\nFrame@", b"   \n    \n")
+# Deleted for the skeleton of the uniform path: number bytes but the exponent's, so that
+# 'e' only ever stands in 'Frame' when the first frame has no exponent.
+_SKELETON_DELETE = b"0123456789.+-"
+
+
+def _read_uniform(
+    raw: bytes, begin: int, data_line: int, rows: int, cols: int
+) -> tuple[np.ndarray, np.ndarray, list[int], Callable[[int], int]] | None:
+    """The whole data section in a few passes, when every frame is laid out like the first.
+
+    That is what exports are: the same ``Frame N`` line, rows, commas and ``B`` cells in
+    every block and a closing ``@@``. The first frame is parsed cell by cell; the text of
+    the whole section with the number bytes deleted must then be the first frame's repeated,
+    every ``B`` must stand between separators, and the numbers must convert to the same count
+    for every frame (an empty cell lacks one). Anything else returns None, and the
+    frame-by-frame reader, which finds and words the errors, takes the file.
+    """
+    first = raw.find(b"Frame", begin)
+    if first < 0 or raw[first - 1 : first] != b"\n":
+        return None
+    if raw[begin:first].strip(b" \t\n,") not in (b"", b"@@"):
+        return None
+    end = len(raw)
+    while end > first and raw[end - 1] in b" \t\n,":
+        end -= 1
+    if raw[end - 3 : end] != b"\n@@":
+        return None
+    second = raw.find(b"\nFrame", first, end)
+    if second < 0:
+        return None
+    block0 = raw[first : second + 1]
+    head0, _, body0 = block0.partition(b"\n")
+    if b",," in body0 or b",\n" in body0 or b"\n," in body0 or b"\n\n\n" in body0:
+        return None  # comma padding or odd blank lines: the frame-by-frame reader copes
+    try:
+        values0, mask0 = _parse_block(body0, rows, cols, is_last=False)
+    except _Problem:
+        return None
+    if not mask0.any():
+        return None
+    # the whole file's skeleton, not the data's: slicing out the data would copy it
+    skeleton0 = block0.translate(None, _SKELETON_DELETE)
+    lead = raw[:first].translate(None, _SKELETON_DELETE)
+    tail = raw[end - 2 :].translate(None, _SKELETON_DELETE)
+    skeleton = raw.translate(None, _SKELETON_DELETE)
+    n, rest = divmod(len(skeleton) - len(lead) - len(tail), len(skeleton0))
+    if rest or n < 2 or skeleton != lead + skeleton0 * n + tail:
+        return None
+    del skeleton
+    if not _b_cells_are_whole(memoryview(raw)[first : end - 2]):
+        return None  # '7B' adds a number, which an empty cell elsewhere could make up for
+    exponents = b"e" in skeleton0.partition(b"\n")[2] or b"E" in skeleton0
+    if not exponents:
+        # header and '@@' lines translate to lines loadtxt skips or never reaches
+        text = raw.translate(_UNIFORM_NO_E_TABLE)
+        skip = text.count(b"\n", 0, first + 1)
+    else:
+        text = raw[first : end - 2].replace(b"Frame", b"\x01").translate(_UNIFORM_TABLE)
+        skip = 1  # the first 'Frame' made an empty first line
+    vals = _bulk_rows(text, np.float64, skiprows=skip, max_rows=n)
+    del text
+    sensel_idx = np.flatnonzero(mask0)
+    if vals is None or vals.shape != (n, 1 + sensel_idx.size):
+        return None
+    heads = vals[:, 0]
+    with np.errstate(over="ignore"):
+        vals = vals[:, 1:].astype(np.float32)
+    if not np.isfinite(vals).all():
+        return None  # beyond float32's range
+    if not (np.array_equal(heads, np.rint(heads)) and 0 <= heads.min() and heads.max() < 2**31):
+        return None
+    if head0.strip() != b"Frame " + str(int(heads[0])).encode():
+        return None
+    frames = np.zeros((n, rows * cols), dtype=np.float32)
+    frames[np.arange(n)[:, None], sensel_idx[None, :]] = vals
+    frames[0] = values0
+    first_line = data_line + raw.count(b"\n", begin, first)
+    per_frame = block0.count(b"\n")
+    return frames, mask0, heads.astype(np.int64).tolist(), lambda i: first_line + i * per_frame
 
 
 class _Resplit(Exception):
