@@ -2,9 +2,10 @@
 
 gripnet import tekscan movie.csv --audio movie.wav --meta user=u1 object=wood_board setting=vertical_grasp --into DATASET
 gripnet import arrays glove.npz --key frames --fps 7 --mask mask.npy --meta user=u4 ... --into DATASET
+gripnet import arrays knee.mat --key data_a.sensel --axes rows,cols,time --fps 100 --meta ... --into DATASET
 gripnet import rosbag BAG --topic /haptic_map --meta user=u1 ... --into DATASET
-gripnet export-tekscan RECORDING OUT.csv
-gripnet export-rosbag RECORDING OUT_BAG
+gripnet export-tekscan RECORDING OUT.csv [--units psi|kpa|mpa|raw]
+gripnet export-rosbag RECORDING OUT_BAG [--storage mcap|sqlite3]
 """
 
 from __future__ import annotations
