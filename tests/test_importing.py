@@ -38,7 +38,7 @@ def glove_movie(seed=0, n=140, fps=7.0, shape=(32, 32), n_sensels=548, release_a
 
 
 def test_read_frames_npy_npz_mat(tmp_path):
-    x, mask, _ = glove_movie(n=10)
+    x, mask, _ = glove_movie()
     np.save(tmp_path / "a.npy", x)
     np.savez(tmp_path / "one.npz", frames=x)
     np.savez(tmp_path / "two.npz", frames=x, other=x[:2])
@@ -52,10 +52,12 @@ def test_read_frames_npy_npz_mat(tmp_path):
         np.testing.assert_array_equal(read_frames(tmp_path / path, key), x)
     with pytest.raises(RecordingError, match="holds 2 arrays .*--key"):
         read_frames(tmp_path / "two.npz")
-    with pytest.raises(RecordingError, match="no variable 'x'; it holds fps, movie"):
+    with pytest.raises(
+        RecordingError, match=r"no variable 'x'; it holds fps \[1, 1\] float64, movie"
+    ):
         read_frames(tmp_path / "m.mat", "x")
     np.save(tmp_path / "flat.npy", x[0])
-    with pytest.raises(RecordingError, match=r"expected frames \[T, rows, cols\]"):
+    with pytest.raises(RecordingError, match=r"expected frames \[T, rows, cols\] \(or name"):
         read_frames(tmp_path / "flat.npy")
     (tmp_path / "x.txt").write_text("1 2 3")
     with pytest.raises(RecordingError, match="unknown array file type"):
@@ -65,6 +67,128 @@ def test_read_frames_npy_npz_mat(tmp_path):
         read_frames(tmp_path / "bad.npy")
     np.testing.assert_array_equal(default_mask(x), mask)
     assert default_mask(np.zeros((3, 2, 2))).all()
+
+
+def test_an_implausible_or_ambiguous_shape_is_refused_with_its_readings(tmp_path):
+    """A pad stored [rows, T, cols] read as [T, rows, cols] is a few frames of a huge grid."""
+    pad = np.random.default_rng(0).gamma(2.0, 1.0, (45, 450, 52)).astype(np.float32)
+    scipy.io.savemat(tmp_path / "pad.mat", {"pad": pad})
+    with pytest.raises(RecordingError) as err:
+        read_frames(tmp_path / "pad.mat", fps=50)
+    msg = str(err.value)
+    assert msg.startswith(f"{tmp_path / 'pad.mat'}: shape [45, 450, 52]") and "--axes" in msg
+    assert "--axes time,rows,cols: 45 frames of 450x52, 0.90 s at 50 Hz (implausible)" in msg
+    assert "--axes rows,time,cols: 450 frames of 45x52, 9.00 s at 50 Hz;" in msg
+    got = read_frames(tmp_path / "pad.mat", axes="rows,time,cols", fps=50)
+    np.testing.assert_array_equal(got, pad.transpose(1, 0, 2))
+    cube = np.ones((100, 100, 100), np.uint8)  # every axis could be time
+    np.save(tmp_path / "cube.npy", cube)
+    with pytest.raises(RecordingError, match="time axis is ambiguous"):
+        read_frames(tmp_path / "cube.npy", fps=50)
+    short = np.ones((50, 6, 5), np.float32)  # 0.5 s at 100 Hz
+    np.save(tmp_path / "short.npy", short)
+    with pytest.raises(RecordingError, match="under 1 s at 100 Hz"):
+        read_frames(tmp_path / "short.npy", fps=100)
+    assert read_frames(tmp_path / "short.npy", axes="time,rows,cols", fps=100).shape == (50, 6, 5)
+    with pytest.raises(RecordingError, match="time, rows and cols once each"):
+        read_frames(tmp_path / "short.npy", axes="rows,rows,time")
+
+
+def knee_movie(n=400):
+    """An I-Scan-like knee sensor [rows, cols, T] = (22, 34, n) with NaN outside the sensor."""
+    x = np.random.default_rng(1).gamma(2.0, 1.0, (22, 34, n))
+    outside = np.zeros((22, 34), bool)
+    outside[:3, :5] = True
+    outside[-2:, -4:] = True
+    x[outside] = np.nan
+    x[5, 6, :] = 0.0  # a real sensel that never reads: still part of the sensor
+    return x, ~outside
+
+
+def test_dotted_keys_reach_into_structs_groups_and_nested_npz(tmp_path):
+    import h5py
+
+    x, _ = knee_movie()
+    scipy.io.savemat(tmp_path / "v7.mat", {"data_a": {"sensel": x, "fps": 100.0}, "header": "x"})
+    np.savez(tmp_path / "n.npz", **{"data_a/sensel": x, "data_a/fps": np.array(100.0)})
+    with h5py.File(tmp_path / "g.h5", "w") as f:
+        f.create_group("data_a").create_dataset("sensel", data=x)
+    # MATLAB v7.3: HDF5 behind a 512-byte MATLAB header, arrays stored column-major
+    with h5py.File(tmp_path / "v73.mat", "w", userblock_size=512) as f:
+        f.create_group("data_a").create_dataset("sensel", data=x.T)
+    with open(tmp_path / "v73.mat", "r+b") as fh:
+        fh.write(b"MATLAB 7.3 MAT-file".ljust(116) + bytes(8) + b"\x00\x02IM")
+    for name in ("v7.mat", "n.npz", "g.h5", "v73.mat"):
+        for key in ("data_a.sensel", "data_a/sensel"):
+            got = read_frames(tmp_path / name, key, axes="rows,cols,time", fps=100)
+            np.testing.assert_array_equal(got, x.transpose(2, 0, 1), err_msg=name)
+    with pytest.raises(
+        RecordingError, match=r"v7.mat: no variable 'sensel'; did you mean --key data_a.sensel\?"
+    ):
+        read_frames(tmp_path / "v7.mat", "sensel")
+    with pytest.raises(RecordingError) as err:
+        read_frames(tmp_path / "v7.mat", "data_a")
+    assert (
+        "'data_a' is a struct or group: name one of its arrays (data_a.fps, data_a.sensel)"
+        in str(err.value)
+    )
+    assert "data_a.sensel [22, 34, 400] float64" in str(err.value)
+    with pytest.raises(RecordingError, match=r"holds 2 arrays .*data_a.fps.*--key"):
+        read_frames(tmp_path / "n.npz")
+
+
+def test_nan_outside_the_sensor_is_the_mask_and_nan_that_comes_and_goes_is_an_error(
+    tmp_path, capsys
+):
+    x, sensor = knee_movie()
+    scipy.io.savemat(tmp_path / "knee.mat", {"data_a": {"sensel": x}})
+    frames = read_frames(tmp_path / "knee.mat", "data_a.sensel", axes="rows,cols,time", fps=100)
+    mask = default_mask(frames)
+    np.testing.assert_array_equal(mask, sensor)
+    assert mask.sum() == 22 * 34 - 15 - 8 and mask[5, 6]  # the never-pressed sensel counts
+    ds = tmp_path / "ds"
+    args = ["import", "arrays", str(tmp_path / "knee.mat"), "--key", "data_a.sensel"]
+    args += ["--axes", "rows,cols,time", "--fps", "100", "--meta", *META, "--into", str(ds)]
+    assert main([*args, "--no-label"]) == 0
+    assert "400 frames at 100 Hz, 22x34 grid, 725 sensels" in capsys.readouterr().out
+    rec = DatasetFolder(ds).rows[0]
+    stored = np.load(ds / rec.path / "frames.npy")
+    assert np.isfinite(stored).all() and (stored[:, ~sensor] == 0).all()
+    flicker = x.copy()
+    flicker[7, 8, 123] = np.nan
+    scipy.io.savemat(tmp_path / "flicker.mat", {"data_a": {"sensel": flicker}})
+    with pytest.raises(RecordingError) as err:
+        read_frames(tmp_path / "flicker.mat", "data_a.sensel", axes="rows,cols,time")
+    assert str(err.value).startswith(
+        f"{tmp_path / 'flicker.mat'}: frame 123 (0-based), cell row 7 col 8 is NaN"
+    )
+    np.save(tmp_path / "mask.npy", np.ones((22, 34), bool))
+    assert (
+        main(
+            [
+                *args[:2],
+                str(tmp_path / "knee.mat"),
+                *args[3:],
+                "--mask",
+                str(tmp_path / "mask.npy"),
+                "--into",
+                str(tmp_path / "ds2"),
+            ]
+        )
+        == 2
+    )
+    assert "NaN in every frame but the mask marks it" in capsys.readouterr().err
+
+
+def test_bad_frames_are_reported_against_the_input_file(tmp_path, capsys):
+    x, _, _ = glove_movie()
+    np.save(tmp_path / "neg.npy", -x)
+    ds = tmp_path / "ds"
+    args = ["import", "arrays", str(tmp_path / "neg.npy"), "--fps", "7", "--meta", *META]
+    assert main([*args, "--into", str(ds), "--no-label"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'neg.npy'}: frame 0 holds negative pressures" in err
+    assert str(ds) not in err
 
 
 def test_labels_and_meta_are_checked(tmp_path):
@@ -293,3 +417,235 @@ def test_existing_hashes_reads_each_unchanged_recording_once(tmp_path, monkeypat
     np.save(ds.recording_dir(row) / "frames.npy", (x + 9).astype(np.uint8))  # edited in place
     again = imp.existing_hashes(ds)
     assert len(calls) == 1 and again != first
+
+
+def test_unknown_metadata_is_stored_as_null_not_made_up(tmp_path, capsys):
+    x, _, labels = glove_movie()
+    np.save(tmp_path / "g.npy", x)
+    np.save(tmp_path / "labels.npy", labels)
+    ds = tmp_path / "ds"
+    args = ["import", "arrays", str(tmp_path / "g.npy"), "--fps", "7"]
+    args += ["--labels", str(tmp_path / "labels.npy")]
+    meta = ["user=w1", "object=crate", "mass_kg=unknown", "setting=unknown"]
+    assert main([*args, "--meta", *meta, "--into", str(ds)]) == 0
+    assert "imported  w1-crate-l0-unknown:" in capsys.readouterr().out
+    m = json.loads((ds / "w1-crate-l0-unknown" / "meta.json").read_text())
+    assert [m[k] for k in ("mass_kg", "gesture", "orientation", "hand_relation")] == [None] * 4
+    assert main(["dataset", "validate", str(ds)]) == 0
+    parts = build_meta(
+        {
+            "user": "w1",
+            "object": "bolt",
+            "gesture": "unknown",
+            "orientation": "vertical",
+            "hand_relation": "unknown",
+        },
+        source="x",
+    )
+    assert (
+        parts["mass_kg"] == 0.216
+        and parts["gesture"] is None
+        and parts["orientation"] == "vertical"
+    )
+    with pytest.raises(RecordingError, match=r"gesture must be one of pinch\|grasp\|unknown"):
+        build_meta(
+            {"user": "w1", "object": "bolt", "setting": "vertical_grasp", "gesture": "fist"},
+            source="x",
+        )
+
+
+REAL_STYLE_HEADER = [
+    "DATA_TYPE MOVIE",
+    "VERSION 7.66-16B",
+    "HARDWARE 8.2.7B/7.00/7.00/7.00",
+    "SENSOR_TYPE FSCAN",
+    "ROWS 4",
+    "COLS 3",
+    "ROW_SPACING 0.508 cm",
+    "COL_SPACING 0.508 cm",
+    "SENSEL_AREA 0.258064 cm2",
+    "NOISE_THRESHOLD 4",
+    "SECONDS_PER_FRAME 0.01",
+    "MICRO_SECOND 0",
+    "TIME Wed May 08 10:21:43 2024",
+    "SATURATION_PRESSURE 862 KPa",
+    "CALIBRATION_INFO Step Calibration, 2 points",
+    "CALIBRATION_POINT_1 250 N 1720 raw",
+    "CALIBRATION_POINT_2 500 N 3380 raw",
+    "UNITS KPa",
+    "START_FRAME 1",
+    "END_FRAME 6",
+    "MIRROR_ROW 0",
+    "MIRROR_COL 1",
+    "Date: 05/08/2024",
+    "COMMENTS: left insole",
+    "subject walked barefoot",
+]
+
+
+def test_export_tekscan_keeps_the_source_header_and_values_through_a_round_trip(tmp_path, capsys):
+    from gripnet.io.tekscan import read_tekscan
+
+    rng = np.random.default_rng(3)
+    mask = np.array([[0, 1, 1], [1, 1, 1], [1, 1, 0], [1, 1, 1]], bool)
+    lines = [*REAL_STYLE_HEADER, "ASCII_DATA @@"]
+    for f in range(1, 7):
+        lines.append(f"Frame {f}")
+        vals = rng.integers(0, 400, size=(4, 3))
+        lines += [
+            ",".join(str(v) if m else "B" for v, m in zip(r, mr, strict=True))
+            for r, mr in zip(vals, mask, strict=True)
+        ]
+        lines.append("")
+    src = tmp_path / "left.csv"
+    src.write_text("\n".join([*lines, "@@", ""]))
+    ds = tmp_path / "ds"
+    argv = ["import", "tekscan", str(src), "--meta", *META, "--into", str(ds), "--id", "left"]
+    assert main([*argv, "--no-label"]) == 0  # stored in psi, the default
+    out = tmp_path / "out.csv"
+    assert main(["export-tekscan", str(ds / "left"), str(out)]) == 0
+    a, b = read_tekscan(src, units="kPa"), read_tekscan(out, units="kPa")
+    assert b.header.pop("EXPORTED_BY").startswith("gripnet-")
+    assert b.header == a.header and b.header["VERSION"] == "7.66-16B"
+    assert b.header["COMMENTS"] == "left insole\nsubject walked barefoot"
+    assert "SATURATION_PRESSURE 862 KPa\n" in out.read_text()
+    np.testing.assert_array_equal(b.frames, a.frames)
+    data = lambda p: p.read_text().split("ASCII_DATA @@\n", 1)[1]  # noqa: E731
+    assert data(out) == data(src)  # KPa integers come back as the same text, mirrored as read
+    # and again: export -> import -> export changes nothing
+    assert (
+        main(
+            [
+                "import",
+                "tekscan",
+                str(out),
+                "--meta",
+                *META,
+                "--into",
+                str(tmp_path / "ds2"),
+                "--id",
+                "again",
+                "--no-label",
+            ]
+        )
+        == 0
+    )
+    out2 = tmp_path / "out2.csv"
+    assert main(["export-tekscan", str(tmp_path / "ds2" / "again"), str(out2)]) == 0
+    assert out2.read_text() == out.read_text()
+    psi = tmp_path / "psi.csv"
+    assert main(["export-tekscan", str(ds / "left"), str(psi), "--units", "psi"]) == 0
+    assert "UNITS PSI" in psi.read_text()
+    np.testing.assert_allclose(read_tekscan(psi, units="kPa").frames, a.frames, rtol=1e-5)
+    capsys.readouterr()
+    assert (
+        main(["export-tekscan", str(ds / "left"), str(tmp_path / "r.csv"), "--units", "raw"]) == 2
+    )
+    assert "cannot be written as raw" in capsys.readouterr().err
+
+
+def test_info_and_validate_agree_on_layouts_and_mirror_brings_a_left_hand_over(tmp_path, capsys):
+    from gripnet.io.tekscan import write_tekscan
+
+    rng = np.random.default_rng(5)
+    right = np.zeros((8, 5), bool)
+    right[1:7, 0:3] = True
+    right[2:5, 3] = True
+    left = right[:, ::-1]
+    files = {}
+    for name, mask in (("right", right), ("left", left), ("right2", right)):
+        lay = layout_from_mask(mask, fps=100.0, name="x")
+        frames = (rng.gamma(2.0, 1.0, (600, 8, 5)) * mask).astype(np.float32)
+        files[name] = write_tekscan(
+            tmp_path / f"{name}.csv", frames, lay, header={"SENSOR_TYPE": "FSCAN"}
+        )
+    meta = ["--meta", *META, "command_s=3.25"]
+
+    def imp(name, ds, *extra):
+        argv = ["import", "tekscan", str(files[name]), *meta, "--id", name, "--into", str(ds)]
+        assert main([*argv, *extra]) == 0, capsys.readouterr().err
+
+    mixed = tmp_path / "mixed"
+    for name in files:
+        imp(name, mixed)
+    capsys.readouterr()
+    assert main(["info", str(mixed)]) == 1
+    info = capsys.readouterr().out
+    assert info.count("layout   tekscan_FSCAN (8x5, 21 sensels") == 2
+    assert "2 different sensor layouts" in info and "`--mirror cols`" in info
+    assert main(["dataset", "validate", str(mixed)]) == 1
+    val = capsys.readouterr().out
+    assert (
+        "2 different sensor layouts" in val
+        and "re-import left with `--mirror cols` (its mask is the first layout's flipped left-right"
+        in val
+    )
+    one = tmp_path / "one"
+    imp("right", one)
+    imp("left", one, "--mirror", "cols")
+    capsys.readouterr()
+    assert main(["info", str(one)]) == 0
+    assert "tekscan_FSCAN (8x5, 21 sensels" in capsys.readouterr().out
+    assert main(["dataset", "validate", str(one)]) == 0
+    assert DatasetIndex.from_folder(one).layout.n_sensels == 21
+    # exported, the mirrored recording is the source file again
+    out = tmp_path / "left_again.csv"
+    assert main(["export-tekscan", str(one / "left"), str(out)]) == 0
+    strip = lambda p: p.read_text().split("ASCII_DATA @@\n", 1)[1]  # noqa: E731
+    assert strip(out) == strip(files["left"])
+
+
+def test_mirror_moves_region_cells_with_the_frames():
+    from gripnet.io.importer import mirror
+    from gripnet.sensors import tekscan_4256e_52x46
+
+    lay = tekscan_4256e_52x46()
+    frames = np.random.default_rng(0).random((3, *lay.shape)).astype(np.float32) * lay.mask
+    for how, axis in (("cols", 1), ("rows", 0)):
+        f2, l2 = mirror(frames, lay, how)
+        np.testing.assert_array_equal(
+            l2.region_mask("thumb_distal"), np.flip(lay.region_mask("thumb_distal"), axis)
+        )
+        np.testing.assert_array_equal(f2, np.flip(frames, axis + 1))
+        f3, l3 = mirror(f2, l2, how)
+        assert l3 == lay and np.array_equal(f3, frames)
+
+
+@pytest.mark.parametrize("storage", [None, "sqlite3"])
+def test_cli_rosbag_export_and_import_round_trip_in_both_storages(tmp_path, capsys, storage):
+    x, mask, labels = glove_movie()
+    np.save(tmp_path / "g.npy", x)
+    np.save(tmp_path / "labels.npy", labels)
+    ds = tmp_path / "ds"
+    argv = ["import", "arrays", str(tmp_path / "g.npy"), "--fps", "7", "--meta", *META]
+    assert (
+        main([*argv, "--labels", str(tmp_path / "labels.npy"), "--into", str(ds), "--id", "g"]) == 0
+    )
+    bag = tmp_path / "bag"
+    extra = [] if storage is None else ["--storage", storage]
+    assert main(["export-rosbag", str(ds / "g"), str(bag), *extra]) == 0
+    want = storage or "mcap"  # the ROS 2 default since Iron
+    assert f"{want} storage" in capsys.readouterr().out
+    assert f"storage_identifier: {want}" in (bag / "metadata.yaml").read_text()
+    back = tmp_path / "back"
+    assert (
+        main(
+            [
+                "import",
+                "rosbag",
+                str(bag),
+                "--meta",
+                *META,
+                "--into",
+                str(back),
+                "--id",
+                "g",
+                "--no-label",
+            ]
+        )
+        == 0
+    )
+    assert "140 frames at 7 Hz, 32x32 grid, 548 sensels" in capsys.readouterr().out
+    np.testing.assert_array_equal(
+        np.load(back / "g" / "frames.npy"), np.load(ds / "g" / "frames.npy")
+    )

@@ -265,16 +265,54 @@ def test_indented_frame_lines(tmp_path):
 
 
 def test_frames_between_first_and_last_take_the_bulk_path(tmp_path, monkeypatch):
-    # Speed relies on this: only frames that differ in layout are parsed cell by cell.
+    # Speed relies on this: a file whose frames are all laid out like the first is read in
+    # one pass after its first frame (cell by cell); a comma-padded one goes frame by frame,
+    # where only the first and the last frame are parsed cell by cell.
     calls: list[int] = []
     parse = tekscan._parse_block
     monkeypatch.setattr(tekscan, "_parse_block", lambda *a, **k: calls.append(1) or parse(*a, **k))
     lines = [h if not h.startswith("END_FRAME") else "END_FRAME 30" for h in movie_lines(30)]
     padded = [f"{ln},," if ln.count(",") == COLS - 1 else ln for ln in lines]
-    for variant, eol in ((lines, "\n"), (lines, "\r\n"), (padded, "\n")):
+    for variant, eol, n_parsed in ((lines, "\n", 1), (lines, "\r\n", 1), (padded, "\n", 2)):
         calls.clear()
-        assert np.array_equal(read_tekscan(save(tmp_path, variant, eol=eol)).frames, expected(30))
-        assert len(calls) == 2
+        mv = read_tekscan(save(tmp_path, variant, eol=eol))
+        assert np.array_equal(mv.frames, expected(30)) and mv.frame_numbers == list(range(1, 31))
+        assert len(calls) == n_parsed
+
+
+def _uniform_args(path: Path) -> tuple:
+    raw = path.read_bytes().replace(b"\r\n", b"\n")  # as read_tekscan hands it on
+    m = tekscan._ASCII_DATA_RE.search(raw)
+    return raw, m.end(), raw.count(b"\n", 0, m.start()) + 2, ROWS, COLS
+
+
+def test_the_one_pass_read_gives_what_the_frame_by_frame_read_gives(tmp_path, monkeypatch):
+    """Negative zero, a gap in the numbering, no blank lines; exponents, CRLF: both ways."""
+    lines = movie_lines(12, blank=None)
+    lines = [h if not h.startswith("END_FRAME") else "END_FRAME 12" for h in lines]
+    set_cell(lines, 7, 2, 2, "-0")
+    lines[line_of(lines, 9) - 1] = "Frame 99"  # numbering gap: a warning either way
+    with_exponent = list(lines)
+    set_cell(with_exponent, 4, 0, 1, "1.5e-07")
+    same_exponent = list(lines)
+    for f in range(1, 13):
+        set_cell(same_exponent, 99 if f == 9 else f, 1, 1, f"{f}.5E-3")
+    uniform = tekscan._read_uniform
+    for variant, eol, one_pass in (
+        (same_exponent, "\n", True),
+        (lines, "\n", True),
+        (lines, "\r\n", True),
+        (with_exponent, "\n", False),
+    ):
+        path = save(tmp_path, variant, eol=eol)
+        assert (uniform(*_uniform_args(path)) is not None) == one_pass
+        fast = read_tekscan(path)
+        monkeypatch.setattr(tekscan, "_read_uniform", lambda *a, **k: None)
+        slow = read_tekscan(path)
+        monkeypatch.setattr(tekscan, "_read_uniform", uniform)
+        assert fast.frames.tobytes() == slow.frames.tobytes()
+        assert fast.frame_numbers == slow.frame_numbers and 99 in fast.frame_numbers
+        assert fast.warnings == slow.warnings and "frame 99 at line" in fast.warnings[0]
 
 
 def test_at_at_on_its_own_line_and_text_after_the_closing_marker(tmp_path):
@@ -306,6 +344,29 @@ def test_free_text_lines_are_kept(tmp_path):
     assert np.array_equal(mv.frames, expected())
 
 
+def test_comments_block_spelled_out_spacing_and_their_round_trip(tmp_path):
+    """An I-Scan style header: spacing in centimeters, a COMMENTS: block of two lines."""
+    header = [h for h in HEADER if not h.startswith(("ROW_SPACING", "COL", "COMMENTS"))]
+    header[header.index("ROWS 3") + 1 : header.index("ROWS 3") + 1] = [
+        "COLS 4",
+        "ROW_SPACING 0.127 centimeters",
+        "COMMENTS: knee trial 3",
+        "left leg, sensor re-zeroed",
+        "Operator: J. Doe",
+        "COL_SPACING 0.05 inches",
+    ]
+    mv = read_tekscan(save(tmp_path, movie_lines(header=header)))
+    h = mv.header
+    assert h["ROW_SPACING_MM"] == pytest.approx(1.27) and h["COL_SPACING_MM"] == pytest.approx(1.27)
+    assert h["COMMENTS"] == "knee trial 3\nleft leg, sensor re-zeroed\nOperator: J. Doe"
+    assert "notes" not in h and "text" not in h
+    back = read_tekscan(write_tekscan(tmp_path / "w.csv", mv.frames, mv.layout, header=h))
+    assert back.header["COMMENTS"] == h["COMMENTS"]
+    assert {k: v for k, v in back.header.items() if k != "VERSION"} == {
+        k: v for k, v in h.items() if k != "VERSION"
+    }
+
+
 def test_latin1_header_text(tmp_path):
     path = save(tmp_path, movie_lines(header=["First name: Zoë", *HEADER]))
     path.write_bytes(path.read_bytes().replace("ë".encode(), "ë".encode("latin-1")))
@@ -328,6 +389,10 @@ def test_raw_file_asked_in_psi_and_psi_file_asked_raw_are_errors(tmp_path):
     raw = save(tmp_path, movie_lines(header=header), name="raw.csv")
     n = header.index("UNITS Raw") + 1
     with pytest.raises(RecordingError, match=rf"raw.csv: line {n} \(before the first frame\)"):
+        read_tekscan(raw, units="psi")
+    with pytest.raises(
+        RecordingError, match=r"holds raw sensor counts .*import it with --units raw$"
+    ):
         read_tekscan(raw, units="psi")
     with pytest.raises(RecordingError, match=r"cannot be read as raw"):
         read_tekscan(save(tmp_path, movie_lines(), name="psi.csv"), units="raw")
@@ -577,7 +642,8 @@ def test_writer_checks_its_header(tmp_path):
     frames = np.zeros((2, 6, 5), dtype=np.float32)
     for header in (
         {"lower_case": 1},
-        {"COMMENTS": "two\nlines"},
+        {"COMMENTS": "two\nROWS 7"},
+        {"COMMENTS": "a\n\nb"},
         {"MIRROR_ROW": 2},
         {"notes": ["ROWS 7"]},
         {"text": {"Date: x": "y"}},

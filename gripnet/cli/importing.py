@@ -2,9 +2,10 @@
 
 gripnet import tekscan movie.csv --audio movie.wav --meta user=u1 object=wood_board setting=vertical_grasp --into DATASET
 gripnet import arrays glove.npz --key frames --fps 7 --mask mask.npy --meta user=u4 ... --into DATASET
+gripnet import arrays knee.mat --key data_a.sensel --axes rows,cols,time --fps 100 --meta ... --into DATASET
 gripnet import rosbag BAG --topic /haptic_map --meta user=u1 ... --into DATASET
-gripnet export-tekscan RECORDING OUT.csv
-gripnet export-rosbag RECORDING OUT_BAG
+gripnet export-tekscan RECORDING OUT.csv [--units psi|kpa|mpa|raw]
+gripnet export-rosbag RECORDING OUT_BAG [--storage mcap|sqlite3]
 """
 
 from __future__ import annotations
@@ -47,6 +48,13 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--units", default="psi", help="store pressures in this unit (psi, kPa, MPa, raw)"
     )
+    p.add_argument(
+        "--mirror",
+        choices=("rows", "cols"),
+        default=None,
+        help="flip the frames across their rows (top-bottom) or cols (left-right): brings a "
+        "left hand's recordings onto a right hand's layout",
+    )
     p.add_argument("--no-label", action="store_true", help="do not label after importing")
 
 
@@ -64,10 +72,24 @@ def register(subparsers: Any) -> None:
     )
     _common(t)
     t.set_defaults(func=_run_tekscan)
-    a = sub.add_parser("arrays", help="frames of any glove as .npy, .npz or .mat [T, H, W]")
+    a = sub.add_parser(
+        "arrays", help="frames of any glove as .npy, .npz, .mat (v5-v7.3) or HDF5 [T, H, W]"
+    )
     a.add_argument("frames", type=Path, metavar="FRAMES")
     a.add_argument("--fps", type=float, required=True, metavar="HZ")
-    a.add_argument("--key", default=None, help="array (npz) or variable (mat) name")
+    a.add_argument(
+        "--key",
+        default=None,
+        help="array or variable name; dots reach into MATLAB structs, HDF5 groups and "
+        "nested npz names (data_a.sensel)",
+    )
+    a.add_argument(
+        "--axes",
+        default=None,
+        metavar="A,B,C",
+        help="the file's axis order, e.g. rows,cols,time (default time,rows,cols; a shape "
+        "that does not plausibly read so is refused with the candidate readings)",
+    )
     a.add_argument(
         "--mask",
         type=Path,
@@ -90,7 +112,11 @@ def register(subparsers: Any) -> None:
     )
     _common(a)
     a.set_defaults(func=_run_arrays)
-    r = sub.add_parser("rosbag", help="rosbag2 of sensor_msgs/Image or Float32MultiArray maps")
+    r = sub.add_parser(
+        "rosbag",
+        help="rosbag2 (mcap or sqlite3) of sensor_msgs/Image, CompressedImage (png) or "
+        "Float32MultiArray maps",
+    )
     r.add_argument("bag", type=Path, metavar="BAG")
     r.add_argument("--topic", default="/haptic_map")
     r.add_argument("--audio-topic", default=None)
@@ -100,11 +126,24 @@ def register(subparsers: Any) -> None:
     et = subparsers.add_parser("export-tekscan", help="write a recording as a Tekscan ASCII movie")
     et.add_argument("recording", type=Path, metavar="RECORDING")
     et.add_argument("out", type=Path, metavar="OUT.csv")
+    et.add_argument(
+        "--units",
+        default=None,
+        type=str.lower,
+        choices=("psi", "kpa", "mpa", "raw"),
+        help="unit of the written values (default: the source movie's, else the recording's)",
+    )
     et.set_defaults(func=_run_export_tekscan)
     er = subparsers.add_parser("export-rosbag", help="write a recording as a rosbag2")
     er.add_argument("recording", type=Path, metavar="RECORDING")
     er.add_argument("out", type=Path, metavar="OUT_BAG")
     er.add_argument("--topic", default="/haptic_map")
+    er.add_argument(
+        "--storage",
+        choices=("mcap", "sqlite3"),
+        default="mcap",
+        help="rosbag2 storage (default mcap, the ROS 2 default since Iron)",
+    )
     er.set_defaults(func=_run_export_rosbag)
 
 
@@ -127,10 +166,14 @@ def _finish(
     labels: Any = None,
     warnings: list[str] = (),
 ) -> int:
-    from gripnet.io.importer import import_recording
+    from gripnet.io.importer import import_recording, mirror
 
     for w in warnings:
         print(f"warning   {w}")
+    if args.mirror:
+        frames, layout = mirror(frames, layout, args.mirror)
+        # kept so that an export can write the source's orientation back
+        meta = {**meta, "mirrored": args.mirror}
     res = import_recording(
         args.into,
         frames,
@@ -151,6 +194,8 @@ def _finish(
     print(f"into      {args.into}")
     if res.label_note:
         print(f"labels    {res.label_note}")
+    for w in res.warnings:
+        print(f"warning   {w}")
     return 0
 
 
@@ -160,7 +205,9 @@ def _run_tekscan(args: argparse.Namespace) -> int:
 
     movie = read_tekscan(args.file, units=args.units, allow_truncated=args.allow_truncated)
     meta = build_meta(
-        parse_meta_pairs(args.meta), source=str(args.file), extra={"tekscan_header": movie.header}
+        parse_meta_pairs(args.meta),
+        source=str(args.file),
+        extra={"tekscan_header": movie.header, "tekscan_source": movie.source_info()},
     )
     audio, rate = _audio(args)
     return _finish(
@@ -169,15 +216,14 @@ def _run_tekscan(args: argparse.Namespace) -> int:
 
 
 def _run_arrays(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from gripnet.io.arrays import default_mask, read_frames, read_labels, read_mask
+    from gripnet.io.arrays import apply_mask, default_mask, read_frames, read_labels, read_mask
     from gripnet.io.importer import build_meta, parse_meta_pairs
     from gripnet.sensors import convert_pressure, layout_from_mask, normalise_unit
 
-    frames = read_frames(args.frames, args.key)
+    frames = read_frames(args.frames, args.key, axes=args.axes, fps=args.fps)
     mask = read_mask(args.mask, frames.shape[1:]) if args.mask else default_mask(frames)
-    frames = np.where(mask, frames, 0)  # whatever the file holds outside the glove's sensels
+    # whatever the file holds outside the glove's sensels (zeros, NaN) becomes 0
+    frames = apply_mask(frames, mask, args.frames)
     units = normalise_unit(args.units)
     src_units = normalise_unit(args.source_units or units)
     if src_units != units:
@@ -222,7 +268,7 @@ def _run_export_tekscan(args: argparse.Namespace) -> int:
     from gripnet.recording import load_recording
 
     rec = load_recording(args.recording)
-    write_tekscan_recording(rec, args.out)
+    write_tekscan_recording(rec, args.out, units=args.units)
     print(f"wrote     {args.out} ({rec.n_frames} frames)")
     return 0
 
@@ -232,6 +278,6 @@ def _run_export_rosbag(args: argparse.Namespace) -> int:
     from gripnet.recording import load_recording
 
     rec = load_recording(args.recording, audio=True)
-    write_rosbag_recording(rec, args.out, topic=args.topic)
-    print(f"wrote     {args.out} ({rec.n_frames} frames on {args.topic})")
+    write_rosbag_recording(rec, args.out, topic=args.topic, storage=args.storage)
+    print(f"wrote     {args.out} ({rec.n_frames} frames on {args.topic}, {args.storage} storage)")
     return 0

@@ -24,7 +24,15 @@ import numpy as np
 from gripnet.catalog import GESTURES, HAND_RELATIONS, OBJECTS, ORIENTATIONS, GripSetting
 from gripnet.data.manifest import LOCK_FILE, MANIFEST_FILE, DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, RecordingError
-from gripnet.recording import DESCRIPTIVE_META, FRAMES_FILE, Recording, compact_frames
+from gripnet.recording import (
+    DESCRIPTIVE_META,
+    FRAMES_FILE,
+    MAY_BE_UNKNOWN,
+    UNKNOWN,
+    Recording,
+    check_recording,
+    compact_frames,
+)
 from gripnet.sensors import SensorLayout
 
 log = logging.getLogger(__name__)
@@ -54,12 +62,19 @@ def build_meta(
         from gripnet.catalog import GRIP_SETTINGS
 
         by_name = {s.name: s for s in GRIP_SETTINGS}
-        s = by_name.get(str(given.pop("setting")))
-        if s is None:
-            raise RecordingError(f"{source}: --meta setting must be one of {', '.join(by_name)}")
-        given.setdefault("gesture", s.gesture)
-        given.setdefault("orientation", s.orientation)
-        given.setdefault("hand_relation", s.hand_relation)
+        name = str(given.pop("setting"))
+        if name == UNKNOWN:
+            for key in ("gesture", "orientation", "hand_relation"):
+                given.setdefault(key, UNKNOWN)
+        elif name not in by_name:
+            raise RecordingError(
+                f"{source}: --meta setting must be one of {', '.join(by_name)} or {UNKNOWN}"
+            )
+        else:
+            s = by_name[name]
+            given.setdefault("gesture", s.gesture)
+            given.setdefault("orientation", s.orientation)
+            given.setdefault("hand_relation", s.hand_relation)
     obj = given.get("object")
     if "mass_kg" not in given and obj in OBJECTS:
         given["mass_kg"] = OBJECTS[obj].mass_kg
@@ -69,10 +84,10 @@ def build_meta(
         hints = {
             "user": "user=ID",
             "object": "object=NAME",
-            "mass_kg": "mass_kg=KG (known objects: " + ", ".join(OBJECTS) + ")",
-            "gesture": "gesture=pinch|grasp (or setting=NAME)",
-            "orientation": "orientation=horizontal|vertical",
-            "hand_relation": "hand_relation=overhand|underhand|none",
+            "mass_kg": "mass_kg=KG|unknown (known objects: " + ", ".join(OBJECTS) + ")",
+            "gesture": "gesture=pinch|grasp|unknown (or setting=NAME|unknown)",
+            "orientation": "orientation=horizontal|vertical|unknown",
+            "hand_relation": "hand_relation=overhand|underhand|none|unknown",
         }
         raise RecordingError(
             f"{source}: metadata missing; add --meta " + ", ".join(hints[k] for k in missing)
@@ -80,6 +95,9 @@ def build_meta(
     meta: dict[str, Any] = {}
     for key in STANDARD_KEYS:
         value = given.pop(key)
+        if key in MAY_BE_UNKNOWN and value in (UNKNOWN, None):
+            meta[key] = None  # not a made-up value: splits and the safety table skip it
+            continue
         if key == "mass_kg":
             try:
                 value = float(value)
@@ -94,7 +112,7 @@ def build_meta(
                 ) from None
         elif key in _ALLOWED and value not in _ALLOWED[key]:
             raise RecordingError(
-                f"{source}: {key} must be one of {'|'.join(_ALLOWED[key])}, got {value!r}"
+                f"{source}: {key} must be one of {'|'.join(_ALLOWED[key])}|{UNKNOWN}, got {value!r}"
             )
         meta[key] = value if key in ("mass_kg", "location") else str(value)
     command = given.pop("command_s", None)
@@ -143,6 +161,31 @@ def align_audio(
     return audio[:need].astype(np.float32)
 
 
+MIRRORS = ("rows", "cols")
+
+
+def mirror(frames: np.ndarray, layout: SensorLayout, how: str) -> tuple[np.ndarray, SensorLayout]:
+    """Frames and layout flipped across their ``rows`` (top-bottom) or ``cols`` (left-right).
+
+    A left hand's glove or insole is the mirror image of the right one's: flipped, its
+    recordings share the right hand's layout and can go into one dataset. Region cells move
+    with the flip; the layout keeps its name.
+    """
+    if how not in MIRRORS:
+        raise RecordingError(f"--mirror must be one of {'|'.join(MIRRORS)}, got {how!r}")
+    axis = 0 if how == "rows" else 1
+    rows, cols = layout.shape
+    grid = np.arange(rows * cols).reshape(rows, cols)
+    moved = np.flip(grid, axis=axis).ravel()  # new flat index j holds old cell moved[j]
+    where = np.empty_like(moved)
+    where[moved] = np.arange(moved.size)  # old cell -> its new flat index
+    regions = {k: np.sort(where[np.asarray(v, np.int64)]) for k, v in layout.regions.items()}
+    flipped = SensorLayout(
+        layout.name, np.flip(layout.mask, axis=axis).copy(), regions, layout.units, layout.fps
+    )
+    return np.ascontiguousarray(np.flip(frames, axis=axis + 1)), flipped
+
+
 def frames_hash(frames: np.ndarray) -> str:
     """Content hash of a movie as stored (compact dtype, shape): equal data, equal hash."""
     arr = compact_frames(np.asarray(frames))
@@ -180,7 +223,8 @@ def _open_dataset(root: Path) -> DatasetFolder:
 
 def _default_id(meta: Mapping[str, Any]) -> str:
     """``user-object-lN-setting``; the dataset appends -2, -3, ... where that is taken."""
-    setting = GripSetting(meta["orientation"], meta["hand_relation"], meta["gesture"]).name
+    parts = (meta["orientation"], meta["hand_relation"], meta["gesture"])
+    setting = UNKNOWN if None in parts else GripSetting(*parts).name
     base = f"{meta['user']}-{meta['object']}-l{meta['location']}-{setting}"
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "recording"
 
@@ -190,6 +234,7 @@ class Imported:
     row: ManifestRow
     folder: Path
     label_note: str | None  # how it was labelled, or why it was not
+    warnings: tuple[str, ...] = ()  # labelled, but look (a cut window, no contact onset)
 
 
 def import_recording(
@@ -244,21 +289,26 @@ def import_recording(
         sample_rate=int(sample_rate) if audio is not None else None,
         labels=labels,
     )
+    # checked here too, so that bad frames or metadata are reported against the input file
+    # the user named rather than the dataset folder they were headed for
+    check_recording(rec, source)
     name = rec_id or _default_id(meta)
     note = None
+    warnings: list[str] = []
 
     def label_staged(folder: Path) -> None:
         nonlocal note
         from gripnet.errors import LabelingError
-        from gripnet.labeling.labeler import label_recording
+        from gripnet.labeling.labeler import LabelConfig, dataset_rule, label_recording
 
         try:
-            res = label_recording(folder, name=name)
+            res = label_recording(folder, LabelConfig(rule=dataset_rule(root)), name=name)
         except (LabelingError, RecordingError) as exc:
             note = f"not labelled yet ({exc}); fix and run `gripnet label {root}`"
             return
         release = res.events.get("release_s")
         note = f"labelled from {res.command_source}: release at {release:.2f} s"
+        warnings.extend(res.warnings)
 
     row = ds.add(
         rec,
@@ -267,4 +317,4 @@ def import_recording(
         prepare=label_staged if label else None,
         check=refuse_duplicate,
     )
-    return Imported(row, ds.recording_dir(row), note)
+    return Imported(row, ds.recording_dir(row), note, tuple(warnings))

@@ -8,8 +8,11 @@ data. What real exports vary in, and how it is read:
 * header keywords come in any order and unknown ones are kept; a keyword's value is parsed to an
   int, a float, ``{"value": v, "unit": u}`` for ``0.254 cm`` style values, or kept as text.
   ``ROW_SPACING``/``COL_SPACING`` are also stored in millimetres as ``ROW_SPACING_MM`` /
-  ``COL_SPACING_MM``. Free-text lines such as ``First name: Ann`` go to ``header["text"]``
-  (a dict), other free lines to ``header["notes"]`` (a list);
+  ``COL_SPACING_MM`` (from ``mm``, ``cm``, ``m``, ``in`` and their spelled-out names,
+  ``0.127 centimeters``). A ``COMMENTS`` (or ``COMMENTS:``) line opens a comment block: its
+  rest and the lines after it, up to the next keyword line, are ``header["COMMENTS"]`` (one
+  string, lines joined by ``\n``). Other free-text lines such as ``First name: Ann`` go to
+  ``header["text"]`` (a dict), the rest to ``header["notes"]`` (a list);
 * spreadsheet-saved files pad lines with commas (``ROWS 46,,,,``, ``Frame 1,``, data rows with
   trailing commas); line ends may be CRLF or LF; blank lines may separate frames;
 * ``UNITS`` is ``PSI``, ``KPa``, ``MPa`` or ``Raw``. Older exports have no ``UNITS`` line:
@@ -22,8 +25,13 @@ data. What real exports vary in, and how it is read:
   for the simplest rate that prints the same (``0.0333333`` is 30 Hz, ``0.00666667`` 150 Hz);
   a shorter or a full-precision period is taken as exact.
 
-The reader is built for long movies (a minute at 100 Hz is ~30 MB of text). The first and the
-last frame are parsed cell by cell. Every other frame whose commas, line breaks and ``B``
+The reader is built for long movies (a minute at 100 Hz is ~30 MB of text). A file whose every
+frame is laid out like the first (what exports are) is read in a few passes over the whole
+text: the first frame cell by cell, then a check that the text with the number bytes deleted
+is the first frame's repeated, and one ``numpy.loadtxt`` call for all numbers (about twice
+``pandas.read_csv`` on the data rows alone, ``scripts/bench_tekscan.py``). Any other file, and
+any file that fails a check, is read frame by frame as follows, which is also what words
+every error. The first and the last frame are parsed cell by cell. Every other frame whose commas, line breaks and ``B``
 cells are byte for byte those of the first (compared on the text with the digits deleted) is
 checked in bulk, and the numbers of all such frames are converted in one ``numpy.loadtxt``
 call. A frame that differs is parsed cell by cell, so an odd frame costs time, not
@@ -76,7 +84,13 @@ _DERIVED_KEYS = frozenset(
 # Keys the reader adds to the header that are not keywords of the file.
 _READER_KEYS = frozenset({"ROW_SPACING_MM", "COL_SPACING_MM", "text", "notes"})
 _INT_KEYS = ("ROWS", "COLS", "START_FRAME", "END_FRAME", "MIRROR_ROW", "MIRROR_COL")
-_MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "inch": 25.4, "inches": 25.4}
+_MM_PER_UNIT = {
+    **dict.fromkeys(("mm", "millimeter", "millimeters", "millimetre", "millimetres"), 1.0),
+    **dict.fromkeys(("cm", "centimeter", "centimeters", "centimetre", "centimetres"), 10.0),
+    **dict.fromkeys(("m", "meter", "meters", "metre", "metres"), 1000.0),
+    **dict.fromkeys(("in", "inch", "inches"), 25.4),
+}
+_COMMENTS_RE = re.compile(r"^COMMENTS(?=$|[\s,:])[\s,:]*(.*)$")
 
 _KEYWORD_RE = re.compile(r"^([A-Z][A-Z0-9_]*)(?=$|[\s,])[\s,]*(.*)$")
 _NUMBER_RE = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
@@ -102,6 +116,8 @@ class TekscanMovie:
     ``header`` maps every header keyword to its parsed value; ``frame_numbers`` are the numbers
     of the ``Frame N`` lines; ``source_units`` is the unit the file was written in;
     ``warnings`` lists what was tolerated (a dropped truncated frame, gaps in the numbering).
+    ``source_integers`` says that the file held whole numbers where the frames were converted
+    to another unit, so that an export back in the source unit can write them whole again.
     """
 
     frames: np.ndarray
@@ -110,6 +126,12 @@ class TekscanMovie:
     frame_numbers: list[int]
     source_units: str
     warnings: list[str] = field(default_factory=list)
+    source_integers: bool = False
+
+    def source_info(self) -> dict[str, Any]:
+        """What an export needs to write the file's values back as they were (meta.json's
+        ``tekscan_source``)."""
+        return {"units": self.source_units, "integers": self.source_integers}
 
     @property
     def fps(self) -> float:
@@ -149,7 +171,8 @@ def _parse_value(raw: str) -> Any:
     if len(tokens) == 1 and _NUMBER_RE.match(tokens[0]):
         return int(tokens[0]) if _INT_RE.match(tokens[0]) else float(tokens[0])
     if len(tokens) == 2 and _NUMBER_RE.match(tokens[0]) and _UNIT_RE.match(tokens[1]):
-        return {"value": float(tokens[0]), "unit": tokens[1]}
+        number = int(tokens[0]) if _INT_RE.match(tokens[0]) else float(tokens[0])
+        return {"value": number, "unit": tokens[1]}  # "862 KPa" writes back as 862, not 862.0
     return raw
 
 
@@ -174,11 +197,25 @@ def _parse_header(text: str, path: Path) -> _Header:
     raw_text: dict[str, str] = {}
     free: dict[str, str] = {}
     notes: list[str] = []
+    comments: list[str] | None = None  # lines of the open COMMENTS block
     for lineno, line in enumerate(text.split("\n"), start=1):
         s = line.strip().rstrip(",").strip()
         if not s:
             continue
+        c = _COMMENTS_RE.match(s)
+        if c is not None and "COMMENTS" not in values:
+            comments = [c.group(1)] if c.group(1) else []
+            values["COMMENTS"] = ""
+            lines["COMMENTS"] = lineno
+            raw_text["COMMENTS"] = c.group(1)
+            continue
         m = _KEYWORD_RE.match(s)
+        if comments is not None:
+            if m is None:
+                comments.append(s)
+                continue
+            values["COMMENTS"] = "\n".join(comments)
+            comments = None
         if m is None:
             key, colon, rest = s.partition(":")
             if colon and key.strip():
@@ -206,6 +243,8 @@ def _parse_header(text: str, path: Path) -> _Header:
         values[key] = value
         lines[key] = lineno
         raw_text[key] = raw
+    if comments is not None:
+        values["COMMENTS"] = "\n".join(comments)
     for key in ("ROW_SPACING", "COL_SPACING"):
         v = values.get(key)
         if isinstance(v, dict) and str(v["unit"]).lower() in _MM_PER_UNIT:
@@ -366,12 +405,16 @@ def _bulk_floats(text: bytes, sep: str) -> np.ndarray | None:
         return None
 
 
-def _bulk_rows(text: bytes) -> np.ndarray | None:
-    """One row of float32 per line of whitespace-separated numbers, or None if any is bad."""
+def _bulk_rows(text: bytes, dtype: type = np.float32, **kw: Any) -> np.ndarray | None:
+    """One row of numbers per line of whitespace-separated numbers, or None if any is bad.
+
+    float64 converts faster than float32, and loadtxt's float32 is float64 rounded: both
+    give the same float32 values.
+    """
     # loadtxt's C tokenizer converts about twice as fast as np.fromstring, and it checks that
     # every line holds the same count of numbers.
     try:
-        return np.loadtxt(io.BytesIO(text), dtype=np.float32, comments=None, ndmin=2)
+        return np.loadtxt(io.BytesIO(text), dtype=dtype, comments=None, ndmin=2, **kw)
     except ValueError:
         return None
 
@@ -387,7 +430,7 @@ def _strip_trailing_commas(body: bytes) -> bytes:
     return body.rstrip(b",")
 
 
-def _b_cells_are_whole(text: bytes, block: int = 1 << 20) -> bool:
+def _b_cells_are_whole(text: bytes | memoryview, block: int = 1 << 20) -> bool:
     """True when every ``B`` in ``text`` sits between commas / line ends (``1B`` is a bad cell)."""
     a = np.frombuffer(text, dtype=np.uint8)
     # Block by block (overlapping by one byte): a few small arrays that stay in cache, instead
@@ -491,7 +534,7 @@ def read_tekscan(
             None,
             f"the file holds {'raw sensor counts' if source_units == 'raw' else source_units} "
             f"({said}) and cannot be read as {want_units} without a calibration; "
-            f"read it with units={source_units!r}",
+            f"import it with --units {source_units}",
         )
 
     period = _header_period(h, path)
@@ -547,11 +590,15 @@ def read_tekscan(
     if mirror["MIRROR_COL"]:
         frames, grid = frames[:, :, ::-1], grid[:, ::-1]
     frames = np.ascontiguousarray(frames, dtype=np.float32)
-    frames = np.asarray(convert_pressure(frames, source_units, want_units), dtype=np.float32)
+    integers = False
+    if source_units != want_units:
+        # only a conversion loses what the text said; checked only then, as it costs a pass
+        integers = bool(np.array_equal(frames, np.rint(frames)))
+        frames = np.asarray(convert_pressure(frames, source_units, want_units), dtype=np.float32)
     layout = _layout_for(np.ascontiguousarray(grid), h.values, want_units, rate)
     for w in warnings_:
         log.warning("%s: %s", path, w)
-    return TekscanMovie(frames, layout, h.values, numbers, source_units, warnings_)
+    return TekscanMovie(frames, layout, h.values, numbers, source_units, warnings_, integers)
 
 
 def _layout_for(
@@ -583,6 +630,9 @@ def _read_frames(
 
     ``raw[begin:]`` is the data section; ``data_line`` the line number of its first line.
     """
+    uniform = _read_uniform(raw, begin, data_line, rows, cols)
+    if uniform is not None:
+        return uniform
     args = (data_line, rows, cols, path, allow_truncated)
     lead, chunks = _split_frames(raw, begin, path, warnings_, indented=False)
     found: list[str] = []
@@ -595,6 +645,94 @@ def _read_frames(
         out = _parse_frames(lead, chunks, *args, found, resplit=False)
     warnings_ += found
     return out
+
+
+# The uniform path's text for loadtxt: each 'Frame N' line starts a line of its frame's
+# numbers (N first). Exponent-free data lets one translate turn 'Frame' into that line break;
+# otherwise 'Frame' is replaced by \x01 first.
+_UNIFORM_TABLE = bytes.maketrans(b",B\n\x01", b"   \n")
+# ... and with no exponent anywhere, on the whole file: the header ends up in lines to skip,
+# '@@' ends the last frame's line.
+_UNIFORM_NO_E_TABLE = bytes.maketrans(b",B\nFrame@", b"   \n    \n")
+# Deleted for the skeleton of the uniform path: number bytes but the exponent's, so that
+# 'e' only ever stands in 'Frame' when the first frame has no exponent.
+_SKELETON_DELETE = b"0123456789.+-"
+
+
+def _read_uniform(
+    raw: bytes, begin: int, data_line: int, rows: int, cols: int
+) -> tuple[np.ndarray, np.ndarray, list[int], Callable[[int], int]] | None:
+    """The whole data section in a few passes, when every frame is laid out like the first.
+
+    That is what exports are: the same ``Frame N`` line, rows, commas and ``B`` cells in
+    every block and a closing ``@@``. The first frame is parsed cell by cell; the text of
+    the whole section with the number bytes deleted must then be the first frame's repeated,
+    every ``B`` must stand between separators, and the numbers must convert to the same count
+    for every frame (an empty cell lacks one). Anything else returns None, and the
+    frame-by-frame reader, which finds and words the errors, takes the file.
+    """
+    first = raw.find(b"Frame", begin)
+    if first < 0 or raw[first - 1 : first] != b"\n":
+        return None
+    if raw[begin:first].strip(b" \t\n,") not in (b"", b"@@"):
+        return None
+    end = len(raw)
+    while end > first and raw[end - 1] in b" \t\n,":
+        end -= 1
+    if raw[end - 3 : end] != b"\n@@":
+        return None
+    second = raw.find(b"\nFrame", first, end)
+    if second < 0:
+        return None
+    block0 = raw[first : second + 1]
+    head0, _, body0 = block0.partition(b"\n")
+    if b",," in body0 or b",\n" in body0 or b"\n," in body0 or b"\n\n\n" in body0:
+        return None  # comma padding or odd blank lines: the frame-by-frame reader copes
+    try:
+        values0, mask0 = _parse_block(body0, rows, cols, is_last=False)
+    except _Problem:
+        return None
+    if not mask0.any():
+        return None
+    # the whole file's skeleton, not the data's: slicing out the data would copy it
+    skeleton0 = block0.translate(None, _SKELETON_DELETE)
+    lead = raw[:first].translate(None, _SKELETON_DELETE)
+    tail = raw[end - 2 :].translate(None, _SKELETON_DELETE)
+    skeleton = raw.translate(None, _SKELETON_DELETE)
+    n, rest = divmod(len(skeleton) - len(lead) - len(tail), len(skeleton0))
+    if rest or n < 2 or skeleton != lead + skeleton0 * n + tail:
+        return None
+    del skeleton
+    if not _b_cells_are_whole(memoryview(raw)[first : end - 2]):
+        return None  # '7B' adds a number, which an empty cell elsewhere could make up for
+    exponents = b"e" in skeleton0.partition(b"\n")[2] or b"E" in skeleton0
+    if not exponents:
+        # header and '@@' lines translate to lines loadtxt skips or never reaches
+        text = raw.translate(_UNIFORM_NO_E_TABLE)
+        skip = text.count(b"\n", 0, first + 1)
+    else:
+        text = raw[first : end - 2].replace(b"Frame", b"\x01").translate(_UNIFORM_TABLE)
+        skip = 1  # the first 'Frame' made an empty first line
+    vals = _bulk_rows(text, np.float64, skiprows=skip, max_rows=n)
+    del text
+    sensel_idx = np.flatnonzero(mask0)
+    if vals is None or vals.shape != (n, 1 + sensel_idx.size):
+        return None
+    heads = vals[:, 0]
+    with np.errstate(over="ignore"):
+        vals = vals[:, 1:].astype(np.float32)
+    if not np.isfinite(vals).all():
+        return None  # beyond float32's range
+    if not (np.array_equal(heads, np.rint(heads)) and 0 <= heads.min() and heads.max() < 2**31):
+        return None
+    if head0.strip() != b"Frame " + str(int(heads[0])).encode():
+        return None
+    frames = np.zeros((n, rows * cols), dtype=np.float32)
+    frames[np.arange(n)[:, None], sensel_idx[None, :]] = vals
+    frames[0] = values0
+    first_line = data_line + raw.count(b"\n", begin, first)
+    per_frame = block0.count(b"\n")
+    return frames, mask0, heads.astype(np.int64).tolist(), lambda i: first_line + i * per_frame
 
 
 class _Resplit(Exception):
@@ -878,6 +1016,7 @@ def _header_lines(
     ]
     text = header.pop("text", None) or {}
     notes = header.pop("notes", None) or []
+    comments = header.pop("COMMENTS", None)
     header.pop("MIRROR_ROW", None)
     header.pop("MIRROR_COL", None)
     for key, value in header.items():
@@ -907,6 +1046,17 @@ def _header_lines(
         if ":" in str(note) or _KEYWORD_RE.match(str(note).strip()) or not str(note).strip():
             raise ValueError(f"header note {note!r} would read back as a keyword or text item")
         out.append(str(note))
+    if comments is not None:
+        # last: a comment block runs to the next keyword line, so free text after it would
+        # read back as comments
+        block = str(comments).split("\n") if str(comments) else []
+        for ln in block:
+            if not ln.strip() or _KEYWORD_RE.match(ln.strip()) or "\r" in ln:
+                raise ValueError(
+                    f"header COMMENTS line {ln!r} would not read back as a comment (empty or "
+                    "starting with an upper-case keyword)"
+                )
+        out += ["COMMENTS", *block]
     for line in out:
         if "\n" in line or "\r" in line:
             raise ValueError(f"header line {line.splitlines()[0]!r}... holds a line break")
@@ -1016,16 +1166,62 @@ def write_tekscan_recording(
     *,
     units: str | None = None,
     header: Mapping[str, Any] | None = None,
-    start_frame: int = 1,
+    start_frame: int | None = None,
     crlf: bool = False,
 ) -> Path:
-    """:func:`write_tekscan` for a :class:`~gripnet.recording.Recording` (frames and layout)."""
+    """:func:`write_tekscan` for a :class:`~gripnet.recording.Recording`, keeping its source.
+
+    A recording imported from a Tekscan movie keeps that movie's header in ``meta.json``
+    (``tekscan_header``): it is written back key for key (sensor type, spacing, sensel area,
+    calibration, date, comments, mirror flags, first frame number), with ``EXPORTED_BY``
+    added; only what the data fixes (ROWS, COLS, SECONDS_PER_FRAME, UNITS, START/END_FRAME)
+    is rewritten; a recording flipped at import (``--mirror``) is flipped back. ``header``
+    replaces the stored one. ``units`` defaults to the source's
+    unit, else the recording's; values that were whole numbers in the source unit are
+    written whole again when exported in that unit (the unit conversion at import only
+    added float32 round-off).
+    """
+    meta = recording.meta or {}
+    source_header = meta.get("tekscan_header") if header is None else header
+    source = meta.get("tekscan_source") or {}
+    layout = recording.layout
+    src_units = source.get("units")
+    if src_units is None and source_header and "UNITS" in source_header:
+        try:
+            src_units = normalise_unit(str(source_header["UNITS"]))
+        except LayoutError:
+            src_units = None
+    out_units = normalise_unit(units or src_units or layout.units)
+    if "raw" in (out_units, layout.units) and out_units != layout.units:
+        raise RecordingError(
+            f"{path}: the recording holds {layout.units} and cannot be written as "
+            f"{out_units}: no calibration is known between raw counts and pressures"
+        )
+    frames = np.asarray(recording.frames)
+    if meta.get("mirrored"):  # flipped at import: the source's header describes it unflipped
+        from gripnet.io.importer import mirror
+
+        frames, layout = mirror(frames, layout, str(meta["mirrored"]))
+    if out_units != layout.units:
+        converted = np.asarray(convert_pressure(frames, layout.units, out_units), np.float32)
+        if source.get("integers") and out_units == src_units:
+            whole = np.rint(converted)
+            if np.allclose(converted, whole, rtol=1e-5, atol=1e-4):
+                converted = whole
+        frames, layout = converted, layout.with_units(out_units)
+    out_header: dict[str, Any] | None = None
+    if source_header:
+        out_header = dict(source_header)
+        out_header["EXPORTED_BY"] = f"gripnet-{__version__}"
+    if start_frame is None:
+        first = (source_header or {}).get("START_FRAME")
+        start_frame = first if isinstance(first, int) and first >= 0 else 1
     return write_tekscan(
         path,
-        np.asarray(recording.frames),
-        recording.layout,
-        units=units,
-        header=header,
+        frames,
+        layout,
+        units=out_units,
+        header=out_header,
         start_frame=start_frame,
         crlf=crlf,
     )

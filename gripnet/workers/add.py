@@ -92,7 +92,11 @@ def add_demonstrations(
 
                 movie = read_tekscan(path, units=units)
                 frames, layout = movie.frames, movie.layout
-                m = build_meta(pairs, source=str(path), extra={"tekscan_header": movie.header})
+                m = build_meta(
+                    pairs,
+                    source=str(path),
+                    extra={"tekscan_header": movie.header, "tekscan_source": movie.source_info()},
+                )
                 wav = path.with_suffix(".wav")
                 if wav.is_file():
                     from gripnet.io.wav import read_wav
@@ -106,7 +110,7 @@ def add_demonstrations(
 
                 if fps is None:
                     raise WorkerError(f"{path}: an array file needs --fps (frames per second)")
-                frames = read_frames(path)
+                frames = read_frames(path, fps=fps)
                 mask = default_mask(frames)
                 frames = np.where(mask, frames, 0)
                 layout = layout_from_mask(mask, units=units, fps=fps, name=f"{worker.name}_glove")
