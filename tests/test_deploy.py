@@ -28,9 +28,26 @@ CONF = Path(__file__).resolve().parent.parent / "conf"
 MODELS = {
     "svm": ({}, None, None),
     "random_forest": ({"n_estimators": 10}, None, None),
+    "mlp": ({"hidden_layer_sizes": [8], "max_iter": 50}, None, None),
+    "ensemble": (
+        {"member_params": {"random_forest": {"n_estimators": 5}, "mlp": {"max_iter": 30}}},
+        None,
+        None,
+    ),
+    "pressure_sum": ({}, {"k": 2, "stride": 5}, None),
+    "hgb": ({"lags": [1, 5], "max_iter": 20, "min_samples_leaf": 5}, {"k": 6, "stride": 1}, None),
+    "minirocket": (
+        {"pool": "grid", "grid": [2, 2], "n_features": 168},
+        {"k": 9, "stride": 2},
+        None,
+    ),
     "cnn": ({"channels": [4, 8], "hidden": 8}, None, {"max_epochs": 2}),
     "gru": ({"hidden": 8, "embed_dim": 8}, {"k": 3, "stride": 2}, {"max_epochs": 2}),
+    "tcn": ({"channels": 4, "embed_dim": 8}, {"k": 4, "stride": 2}, {"max_epochs": 1}),
 }
+
+# the pickle-based files are written only when asked for
+EXTRA = {"svm": ("joblib", "skops"), "random_forest": ("joblib",)}
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +79,9 @@ def exports(deploy_dataset, tmp_path_factory):
     out = {}
     for name in MODELS:
         run = make_run(base / f"run_{name}", deploy_dataset, name)
-        out[name] = export_model(run, base / f"model_{name}", trainer=dict(TRAINER))
+        out[name] = export_model(
+            run, base / f"model_{name}", trainer=dict(TRAINER), formats=EXTRA.get(name, ())
+        )
     return out
 
 
@@ -80,8 +99,14 @@ def test_every_format_gives_the_in_memory_probabilities(exports, deploy_dataset,
     span, stride = m["window"]["span"], m["window"]["stride"]
     x = _histories(index, span)
     ref = exp.classifier.predict_proba(x[:, ::stride])
-    formats = {"sklearn": {"joblib"}, "torch": {"torchscript", "torch.export"}}[m["model"]["kind"]]
+    formats = {"sklearn": {"onnx"}, "torch": {"torchscript", "torch.export", "onnx"}}[
+        m["model"]["kind"]
+    ]
+    formats |= set(EXTRA.get(name, ()))
+    if name == "svm":
+        formats.add("npz")  # the compiled RBF SVM as plain arrays
     assert set(m["files"]) == formats
+    assert m["default_format"] == ("npz" if name == "svm" else "onnx")  # no pickle by default
     for fmt in formats:
         model = load_classifier(
             exp.folder, layout=index.layout, window=(m["window"]["k"], stride), format=fmt
@@ -115,8 +140,13 @@ def test_manifest_records_what_a_deployment_needs(exports, deploy_dataset):
     ("name", "fmt", "loader"),
     [
         ("svm", "joblib", "joblib.load"),
+        ("svm", "skops", "skops.io.loads"),
+        ("svm", "npz", "numpy.load"),
+        ("svm", "onnx", "onnxruntime.InferenceSession"),
+        ("hgb", "onnx", "onnxruntime.InferenceSession"),
         ("cnn", "torchscript", "torch.jit.load"),
         ("cnn", "torch.export", "torch.export.load"),
+        ("cnn", "onnx", "onnxruntime.InferenceSession"),
     ],
 )
 def test_a_flipped_byte_is_refused_before_deserialising(
@@ -159,13 +189,23 @@ def test_wrong_layout_window_versions_and_missing_files_are_refused(exports, tmp
     m = json.loads((copy / "manifest.json").read_text())
     m["versions"]["scikit-learn"] = "0.20.3"
     (copy / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(ModelLoadError, match="scikit-learn: written by 0.20.3"):
-        load_classifier(copy)
+    for fmt in ("joblib", "skops"):  # pickled estimators need the version that wrote them
+        with pytest.raises(ModelLoadError, match="scikit-learn: written by 0.20.3"):
+            load_classifier(copy, format=fmt)
     with pytest.warns(UserWarning, match="scikit-learn"):
-        load_classifier(copy, allow_version_mismatch=True)
+        load_classifier(copy, format="joblib", allow_version_mismatch=True)
+    load_classifier(copy)  # the default (model.npz) does not depend on scikit-learn at all
+    m["versions"]["numpy"] = "1.26.4"
+    (copy / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ModelLoadError, match="numpy: written by 1.26.4"):
+        load_classifier(copy)
+    m["versions"]["onnxruntime"] = "1.999.0"
+    (copy / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ModelLoadError, match="onnxruntime: written by 1.999.0"):
+        load_classifier(copy, format="onnx")
     (copy / "model.joblib").unlink()
     with pytest.raises(ModelLoadError, match="missing"):
-        load_classifier(copy, allow_version_mismatch=True)
+        load_classifier(copy, format="joblib", allow_version_mismatch=True)
     with pytest.raises(ModelLoadError, match="not found"):
         load_classifier(tmp_path / "nothing")
     (copy / "manifest.json").write_text("{not json")
@@ -497,7 +537,14 @@ def test_manifests_from_before_the_qualified_field_are_judged_by_their_selection
 
 
 @pytest.mark.parametrize(
-    ("name", "fmt"), [("svm", "joblib"), ("cnn", "torchscript"), ("cnn", "torch.export")]
+    ("name", "fmt"),
+    [
+        ("svm", "joblib"),
+        ("svm", "onnx"),
+        ("cnn", "torchscript"),
+        ("cnn", "torch.export"),
+        ("cnn", "onnx"),
+    ],
 )
 def test_the_loaded_model_is_the_file_that_was_hashed_not_a_later_swap(
     exports, deploy_dataset, tmp_path, monkeypatch, name, fmt

@@ -7,8 +7,11 @@ controller only keeps a short history of raw frames and never re-implements prep
 
 * :class:`ReleaseNet` wraps a bare gripnet net (:mod:`gripnet.models.nets`) for TorchScript
   (``model.ts``) and ``torch.export`` (``model.pt2``).
-* :class:`SklearnReleaseModel` is what ``model.joblib`` holds: the sensel gather, the fitted
-  estimator and, for the RBF SVM, :class:`CompiledRBFSVC`.
+* :class:`SklearnReleaseModel` is what ``model.joblib`` and ``model.skops`` hold: the sensel
+  gather, the fitted estimator and, for the RBF SVM, :class:`CompiledRBFSVC`.
+* ``model.npz`` (:func:`save_npz`, :func:`load_npz`) is the compiled RBF SVM as plain arrays,
+  read with ``allow_pickle=False``: nothing in it can run code.
+* ``model.onnx`` is every model as one ONNX graph (:mod:`gripnet.deploy.onnx_graph`).
 
 Why a compiled SVM: scikit-learn's ``predict_proba`` spends ~0.1 ms validating its input and
 evaluates the RBF kernel support vector by support vector; the same function as one BLAS
@@ -92,6 +95,55 @@ class CompiledRBFSVC:
         # column of class 1 (release) in predict_proba: Platt gives P(classes_[1])
         self.release_is_positive = bool(model.classes_[1] == 1)
 
+    # what model.npz stores of it: name -> (dtype kind, rank)
+    ARRAYS = {
+        "sv": ("f", 2),
+        "sv_sq": ("f", 1),
+        "coef": ("f", 1),
+        "intercept": ("f", 0),
+        "gamma": ("f", 0),
+        "a": ("f", 0),
+        "b": ("f", 0),
+        "release_is_positive": ("b", 0),
+        "l2": ("b", 0),
+        "mul": ("f", 1),
+        "add": ("f", 1),
+    }
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Its numbers as plain arrays (``mul``/``add`` empty when the scaler is not affine)."""
+        empty = np.zeros(0)
+        return {
+            "sv": self.sv,
+            "sv_sq": self.sv_sq,
+            "coef": self.coef,
+            "intercept": np.float64(self.intercept),
+            "gamma": np.float64(self.gamma),
+            "a": np.float64(self.a),
+            "b": np.float64(self.b),
+            "release_is_positive": np.bool_(self.release_is_positive),
+            "l2": np.bool_(self.l2),
+            "mul": empty if self.mul is None else np.asarray(self.mul, np.float64),
+            "add": empty if self.add is None else np.asarray(self.add, np.float64),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> CompiledRBFSVC:
+        """The inverse of :meth:`to_arrays` (shapes checked by :func:`load_npz`)."""
+        self = cls.__new__(cls)
+        self.sv = np.ascontiguousarray(arrays["sv"], dtype=np.float64)
+        self.sv_sq = np.asarray(arrays["sv_sq"], dtype=np.float64)
+        self.coef = np.asarray(arrays["coef"], dtype=np.float64)
+        self.intercept = float(arrays["intercept"])
+        self.gamma = float(arrays["gamma"])
+        self.a, self.b = float(arrays["a"]), float(arrays["b"])
+        self.release_is_positive = bool(arrays["release_is_positive"])
+        self.l2 = bool(arrays["l2"])
+        mul, add = np.asarray(arrays["mul"]), np.asarray(arrays["add"])
+        self.mul = None if mul.size == 0 else mul.astype(np.float64)
+        self.add = None if add.size == 0 else add.astype(np.float64)
+        return self
+
     @property
     def n_support(self) -> int:
         return int(self.sv.shape[0])
@@ -128,6 +180,9 @@ class SklearnReleaseModel:
         self.k, self.stride = int(k), int(stride)
         self.span = window_span(self.k, self.stride)
         self.compiled = compiled
+        if estimator is None and compiled is not None:  # model.npz: the compiled SVM alone
+            self.release_column = 1
+            return
         classes = list(estimator.classes_)
         if 1 not in classes:
             raise ValueError("the estimator has no release class (1)")
@@ -150,8 +205,93 @@ class SklearnReleaseModel:
 
     def predict_proba_reference(self, frames: np.ndarray) -> np.ndarray:
         """The estimator's own ``predict_proba`` (the compiled path's reference)."""
+        if self.estimator is None:
+            raise ValueError("a model read from model.npz holds the compiled SVM only")
         X = self.features(frames)
         return self.estimator.predict_proba(X)[:, self.release_column].astype(np.float32)
+
+
+NPZ_FORMAT = "gripnet-compiled-rbf-svc/1"
+
+
+def save_npz(art: SklearnReleaseModel, path: Any) -> None:
+    """``model.npz``: the window, the sensel gather and the compiled SVM as plain arrays."""
+    if art.compiled is None:
+        raise ValueError("only the compiled RBF SVM is saved as model.npz")
+    arrays = {
+        "format": np.str_(NPZ_FORMAT),
+        "sensel_index": art.sensel_index,
+        "shape": np.asarray(art.shape, dtype=np.int64),
+        "k": np.int64(art.k),
+        "stride": np.int64(art.stride),
+        **art.compiled.to_arrays(),
+    }
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def load_npz(data: bytes, where: str) -> SklearnReleaseModel:
+    """Read ``model.npz`` bytes with ``allow_pickle=False``; every array's kind and rank are
+    checked, and an object array (the one thing that would need pickle) is refused."""
+    import io
+
+    want = {
+        "format": ("U", 0),
+        "sensel_index": ("i", 1),
+        "shape": ("i", 1),
+        "k": ("i", 0),
+        "stride": ("i", 0),
+        **CompiledRBFSVC.ARRAYS,
+    }
+    try:
+        npz = np.load(io.BytesIO(data), allow_pickle=False)
+    except (ValueError, OSError) as exc:
+        raise ValueError(f"{where}: not a NumPy .npz archive ({exc})") from None
+    arrays: dict[str, np.ndarray] = {}
+    with npz:
+        missing = sorted(set(want) - set(npz.files))
+        if missing:
+            raise ValueError(f"{where}: missing array(s) {', '.join(missing)}")
+        extra = sorted(set(npz.files) - set(want))
+        if extra:
+            raise ValueError(f"{where}: unexpected array(s) {', '.join(extra)}")
+        for name, (kind, ndim) in want.items():
+            try:
+                a = npz[name]
+            except ValueError as exc:  # object arrays need pickle: refused
+                raise ValueError(f"{where}: array {name!r} cannot be read safely ({exc})") from None
+            if a.dtype.kind != kind or a.ndim != ndim:
+                raise ValueError(
+                    f"{where}: array {name!r} is {a.dtype} of rank {a.ndim}, expected kind "
+                    f"{kind!r} of rank {ndim}"
+                )
+            arrays[name] = a
+    if str(arrays["format"]) != NPZ_FORMAT:
+        raise ValueError(f"{where}: format {str(arrays['format'])!r}, expected {NPZ_FORMAT!r}")
+    compiled = CompiledRBFSVC.from_arrays(arrays)
+    n_sv, n_feat = compiled.sv.shape
+    k, n_sensels = int(arrays["k"]), arrays["sensel_index"].size
+    sizes_ok = (
+        compiled.sv_sq.shape == (n_sv,)
+        and compiled.coef.shape == (n_sv,)
+        and n_feat == k * n_sensels
+        and (compiled.mul is None or compiled.mul.shape == compiled.add.shape == (n_feat,))
+        and arrays["shape"].shape == (2,)
+        and int(arrays["shape"].min()) >= 1
+        and n_sensels > 0
+        and 0 <= int(arrays["sensel_index"].min())
+        and int(arrays["sensel_index"].max()) < int(np.prod(arrays["shape"]))
+    )
+    if not sizes_ok:
+        raise ValueError(f"{where}: array sizes do not fit together (support vectors, window)")
+    return SklearnReleaseModel(
+        None,
+        sensel_index=arrays["sensel_index"],
+        shape=(int(arrays["shape"][0]), int(arrays["shape"][1])),
+        k=k,
+        stride=int(arrays["stride"]),
+        compiled=compiled,
+    )
 
 
 def compile_sklearn(estimator: Any) -> CompiledRBFSVC | None:

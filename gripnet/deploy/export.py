@@ -25,6 +25,7 @@ import datetime as _dt
 import hashlib
 import os
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,8 +39,10 @@ from gripnet.deploy.artifacts import (
     ReleaseNet,
     SklearnReleaseModel,
     compile_sklearn,
+    save_npz,
     window_span,
 )
+from gripnet.deploy.card import write_model_card
 from gripnet.deploy.manifest import (
     CLASS_NAMES,
     FILE_NAMES,
@@ -49,6 +52,7 @@ from gripnet.deploy.manifest import (
     library_versions,
     sha256_file,
 )
+from gripnet.deploy.onnx_graph import sklearn_onnx, torch_onnx
 from gripnet.deploy.publish import check_target, publish
 from gripnet.errors import ExportError
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
@@ -56,6 +60,9 @@ from gripnet.models.classifier import GripClassifier, window_frames
 from gripnet.models.registry import model_spec
 
 WINNER_FILE = "winner.json"
+# Files written only when asked for (``gripnet export --format``): they need pickle
+# (joblib) or a trusted-types list (skops) to load, so they are never the default.
+OPTIONAL_FORMATS = ("skops", "joblib")
 REPORT_DIR = "report"  # gripnet report's default output folder inside a sweep
 # Exported and in-memory probabilities must agree to this (float32 rounding of one model).
 AGREEMENT_ATOL = 1e-5
@@ -177,6 +184,28 @@ def _data_facts(index: DatasetIndex, recs: list[int], train: Samples) -> dict[st
     return {"frames_sha256": h.hexdigest(), "value_max": vmax, "contact_level": level}
 
 
+def _scope_facts(index: DatasetIndex, recs: list[int]) -> dict[str, Any]:
+    """Who and what the recordings in scope show (for the model card and the heights)."""
+    objects: dict[str, dict[str, Any]] = {}
+    for p in recs:
+        row = index.recordings[p].row
+        o = objects.setdefault(
+            row.object, {"mass_kg": float(row.mass_kg), "recordings": 0, "locations": set()}
+        )
+        o["mass_kg"] = max(o["mass_kg"], float(row.mass_kg))
+        o["recordings"] += 1
+        o["locations"].add(int(row.location))
+    for o in objects.values():
+        o["locations"] = sorted(o["locations"])
+    rows = [index.recordings[p].row for p in recs]
+    return {
+        "users": sorted({r.user for r in rows}),
+        "objects": dict(sorted(objects.items())),
+        "settings": sorted({r.setting for r in rows}),
+        "n_frames": int(sum(index.recordings[p].n_frames for p in recs)),
+    }
+
+
 def _spans(index: DatasetIndex, samples: Samples, span: int, limit: int) -> np.ndarray:
     """Raw frame histories ``[N, span, rows, cols]`` of up to ``limit`` samples."""
     take = samples.subset(np.linspace(0, len(samples) - 1, min(limit, len(samples))).astype(int))
@@ -203,12 +232,25 @@ def _write_torch(clf: GripClassifier, folder: Path, example: np.ndarray) -> dict
         program = torch.export.export(net, (x,), dynamic_shapes={"frames": {0: batch}})
     torch.export.save(program, str(folder / FILE_NAMES["torch.export"]))
     files["torch.export"] = FILE_NAMES["torch.export"]
+    _write_onnx(folder, lambda: torch_onnx(net, example))
+    files["onnx"] = FILE_NAMES["onnx"]
     return files
 
 
-def _write_sklearn(clf: GripClassifier, folder: Path) -> tuple[dict[str, str], dict[str, Any]]:
-    import joblib
+def _write_onnx(folder: Path, build: Any) -> None:
+    from gripnet.deploy.onnx_graph import UnsupportedModel
 
+    try:
+        data = build()
+    except UnsupportedModel as exc:
+        raise ExportError(f"model.onnx: {exc}; nothing was written") from None
+    (folder / FILE_NAMES["onnx"]).write_bytes(data)
+
+
+def _write_sklearn(
+    clf: GripClassifier, folder: Path, formats: Sequence[str] = ()
+) -> tuple[dict[str, str], dict[str, Any]]:
+    """model.onnx, model.npz (the compiled SVM) and the pickle-based files asked for."""
     compiled = compile_sklearn(clf.model)
     art = SklearnReleaseModel(
         clf.model,
@@ -218,11 +260,26 @@ def _write_sklearn(clf: GripClassifier, folder: Path) -> tuple[dict[str, str], d
         stride=clf.spec.stride,
         compiled=compiled,
     )
-    joblib.dump(art, folder / FILE_NAMES["joblib"])
+    files: dict[str, str] = {}
+    if compiled is not None:
+        save_npz(art, folder / FILE_NAMES["npz"])
+        files["npz"] = FILE_NAMES["npz"]
+    _write_onnx(folder, lambda: sklearn_onnx(art))
+    files["onnx"] = FILE_NAMES["onnx"]
+    if "skops" in formats:
+        import skops.io as sio
+
+        sio.dump(art, folder / FILE_NAMES["skops"])
+        files["skops"] = FILE_NAMES["skops"]
+    if "joblib" in formats:
+        import joblib
+
+        joblib.dump(art, folder / FILE_NAMES["joblib"])
+        files["joblib"] = FILE_NAMES["joblib"]
     info = {"compiled_svm": compiled is not None}
     if compiled is not None:
         info["n_support_vectors"] = compiled.n_support
-    return {"joblib": FILE_NAMES["joblib"]}, info
+    return files, info
 
 
 def _gate_record(metrics: dict[str, Any], cap: float) -> dict[str, Any] | None:
@@ -286,6 +343,7 @@ def export_model(
     trainer: dict[str, Any] | None = None,
     versioned: bool = True,
     qualification: tuple[bool, str] | None = None,
+    formats: Sequence[str] = (),
 ) -> Exported:
     """Refit and export to ``out``, swapped in once verified (:mod:`gripnet.deploy.publish`).
 
@@ -293,9 +351,21 @@ def export_model(
     ``models/vN``). The manifest says whether the model ``qualified`` and why: a sweep's
     winner does; a run folder does when its test early-release rate at the capped threshold
     met its cap; ``qualification`` ``(qualified, why)`` is the caller's own judgement.
+
+    Every export holds ``model.onnx``; sklearn models add ``model.npz`` for the compiled RBF
+    SVM, torch nets ``model.ts`` and ``model.pt2``. ``formats`` adds ``skops`` and/or
+    ``joblib`` files of a scikit-learn model. ``default_format`` in the manifest runs no
+    pickle: ``npz`` for the SVM, ``onnx`` for every other model. ``MODEL_CARD.md`` and
+    ``MODEL_CARD.html`` (:mod:`gripnet.deploy.card`) are written beside the manifest.
     """
     from omegaconf import OmegaConf
 
+    bad = [f for f in formats if f not in OPTIONAL_FORMATS]
+    if bad:
+        raise ExportError(
+            f"unknown extra format(s) {', '.join(map(repr, bad))}; expected "
+            f"{' or '.join(OPTIONAL_FORMATS)}"
+        )
     check_target(Path(out))  # before minutes of fitting, not after
     if not versioned and Path(out).exists():
         raise ExportError(f"{out}: already exists; a new version needs a new folder")
@@ -306,6 +376,11 @@ def export_model(
     cfg = OmegaConf.load(cfg_path)
     metrics = read_json_object(run / "metrics.json", ExportError)
     spec = model_spec(cfg.model)
+    if formats and spec.kind != "sklearn":
+        raise ExportError(
+            f"{cfg_path}: --format {' '.join(formats)} is for scikit-learn models; {spec.name} "
+            "is a torch net (it exports model.onnx, model.ts and model.pt2)"
+        )
     seed = int(cfg.seed)
     data_path = Path(str(cfg.data.path))
     if not data_path.is_dir():
@@ -377,10 +452,10 @@ def export_model(
         extra: dict[str, Any] = {}
         if spec.kind == "torch":
             files = _write_torch(clf, tmp, check)
-            default = "torchscript"
         else:
-            files, extra = _write_sklearn(clf, tmp)
-            default = "joblib"
+            files, extra = _write_sklearn(clf, tmp, formats)
+        # no pickle by default: the compiled SVM's plain arrays, else the ONNX graph
+        default = "npz" if "npz" in files else "onnx"
         manifest = {
             "format": FORMAT,
             "model": {
@@ -420,6 +495,7 @@ def export_model(
                 "index_hash": index.hash,
                 "frames_sha256": facts["frames_sha256"],
                 "n_recordings": len(recs),
+                **_scope_facts(index, recs),
                 "n_train_samples": len(train),
                 "time_subsample": ts,
                 "value_max": facts["value_max"],
@@ -442,6 +518,7 @@ def export_model(
         }
         write_json_atomic(tmp / MANIFEST_FILE, json_safe(manifest))
         _verify(tmp, manifest, index, reference, check)
+        write_model_card(tmp, manifest, metrics)
     return Exported(out, manifest, clf)
 
 

@@ -5,6 +5,9 @@ early-release rate broke the cap) unless told otherwise, reads the model file in
 once, compares the SHA-256 of those bytes with the manifest *before* they are deserialised
 (``model.joblib`` is a pickle: loading a tampered one would run its code) and deserialises
 those same bytes -- never the file a second time, which could have been replaced in between.
+The default formats run no pickle at all: ``model.onnx`` runs in ONNX Runtime (one intra-op
+thread unless ``threads`` says otherwise), ``model.npz`` is read with ``allow_pickle=False``
+and ``model.skops`` loads only the types of an explicit trusted list.
 It checks the versions of the libraries that read the file, then loads it and checks the
 layout and window against the caller's. Every failure is a
 :class:`~gripnet.errors.ModelLoadError` that says what did not match.
@@ -66,8 +69,15 @@ class DeployedClassifier:
         self.k, self.stride, self.span = int(w["k"]), int(w["stride"]), int(w["span"])
         self.threshold = float(manifest["threshold"])
         self.class_names = tuple(manifest["class_names"])
-        if fmt == "joblib":
+        if fmt in ("joblib", "npz", "skops"):
             self._predict = impl.predict_proba
+        elif fmt == "onnx":
+            run = impl.run
+
+            def _onnx_predict(frames: np.ndarray) -> np.ndarray:
+                return run(None, {"frames": frames})[0]
+
+            self._predict = _onnx_predict
         else:
             import torch
 
@@ -156,6 +166,38 @@ def _verified_bytes(file: Path, want: str, where: str) -> bytes:
     return data
 
 
+# What model.skops may hold beyond the types skops trusts by default (scikit-learn's public
+# estimators, NumPy, builtins): gripnet's model classes and the private scikit-learn parts of
+# the estimators gripnet fits. Anything else in a file is refused before it is loaded.
+SKOPS_TRUSTED = (
+    "gripnet.deploy.artifacts.CompiledRBFSVC",
+    "gripnet.deploy.artifacts.SklearnReleaseModel",
+    "gripnet.models.features.PressureFeatures",
+    "gripnet.models.minirocket.MiniRocket",
+    "gripnet.models.sklearn_models.NormalizedSVC",
+    "gripnet.models.sklearn_models.OpenMPThreads",
+    "gripnet.sensors.SensorLayout",
+    "sklearn.calibration._CalibratedClassifier",
+    "sklearn.calibration._SigmoidCalibration",
+    "sklearn.ensemble._hist_gradient_boosting.predictor.TreePredictor",
+    "sklearn.neural_network._stochastic_optimizers.AdamOptimizer",
+    "sklearn.tree._tree.Tree",
+    "sklearn.utils._bunch.Bunch",
+)
+
+
+def _load_skops(data: bytes, file: Path) -> Any:
+    import skops.io as sio
+
+    untrusted = sorted(set(sio.get_untrusted_types(data=data)) - set(SKOPS_TRUSTED))
+    if untrusted:
+        raise ModelLoadError(
+            f"{file}: holds types outside gripnet's trusted list, not loaded: "
+            + ", ".join(untrusted)
+        )
+    return sio.loads(data, trusted=list(SKOPS_TRUSTED))
+
+
 def load_classifier(
     path: str | os.PathLike[str],
     *,
@@ -164,6 +206,7 @@ def load_classifier(
     format: str | None = None,
     allow_version_mismatch: bool = False,
     allow_unqualified: bool = False,
+    threads: int = 1,
 ) -> DeployedClassifier:
     """Verify and load the export in folder ``path`` (or the folder of a file in it).
 
@@ -225,6 +268,22 @@ def load_classifier(
         import joblib
 
         impl = joblib.load(buffer)
+    elif fmt == "skops":
+        impl = _load_skops(data, file)
+    elif fmt == "npz":
+        from gripnet.deploy.artifacts import load_npz
+
+        try:
+            impl = load_npz(data, str(file))
+        except ValueError as exc:
+            raise ModelLoadError(str(exc)) from None
+    elif fmt == "onnx":
+        from gripnet.deploy.onnx_graph import onnx_session
+
+        try:
+            impl = onnx_session(data, threads)
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise ModelLoadError(f"{file}: ONNX Runtime cannot load it ({exc})") from None
     elif fmt == "torchscript":
         import torch
 

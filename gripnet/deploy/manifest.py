@@ -24,7 +24,17 @@ MANIFEST_FILE = "manifest.json"
 FORMAT = "gripnet-model/1"
 CLASS_NAMES = ("hold", "release")
 # file format name -> file name inside an export folder
-FILE_NAMES = {"joblib": "model.joblib", "torchscript": "model.ts", "torch.export": "model.pt2"}
+FILE_NAMES = {
+    "joblib": "model.joblib",
+    "torchscript": "model.ts",
+    "torch.export": "model.pt2",
+    "onnx": "model.onnx",
+    "npz": "model.npz",
+    "skops": "model.skops",
+}
+# Formats that deserialise through Python's pickle (or may run code on loading): never a
+# manifest's default_format.
+PICKLE_FORMATS = ("joblib",)
 REQUIRED_KEYS = (
     "format",
     "model",
@@ -50,19 +60,27 @@ def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
 
 def library_versions() -> dict[str, str]:
     """Versions of what reads and writes model files (recorded at export, checked at load)."""
+    from importlib.metadata import PackageNotFoundError, version
+
     import numpy
     import sklearn
     import torch
 
     import gripnet
 
-    return {
+    out = {
         "gripnet": gripnet.__version__,
         "python": platform.python_version(),
         "numpy": numpy.__version__,
         "scikit-learn": sklearn.__version__,
         "torch": torch.__version__.split("+")[0],
     }
+    for lib in ("onnx", "onnxruntime", "skl2onnx", "skops"):
+        try:  # package metadata: importing onnxruntime just for its version costs 0.3 s
+            out[lib] = version(lib)
+        except PackageNotFoundError:
+            pass
+    return out
 
 
 def _major_minor(version: str) -> tuple[int, int]:
@@ -75,9 +93,14 @@ def _major_minor(version: str) -> tuple[int, int]:
 
 # Which libraries deserialise each format, and how strictly their versions must agree:
 # pickled scikit-learn objects are only guaranteed to load in the version that wrote them;
-# TorchScript and torch.export archives load in the same or a newer torch.
+# TorchScript and torch.export archives load in the same or a newer torch, ONNX graphs in the
+# same or a newer ONNX Runtime (it runs every older opset), model.npz in any NumPy of the
+# same major version.
 _READERS = {
     "joblib": (("scikit-learn", "same"), ("numpy", "same_major")),
+    "skops": (("scikit-learn", "same"), ("numpy", "same_major")),
+    "onnx": (("onnxruntime", "not_older"),),
+    "npz": (("numpy", "same_major"),),
     "torchscript": (("torch", "not_older"),),
     "torch.export": (("torch", "not_older"),),
 }
@@ -91,6 +114,9 @@ def version_problems(fmt: str, written: Mapping[str, str]) -> list[str]:
         if lib not in written:
             problems.append(f"{lib}: the manifest does not say which version wrote the file")
             continue
+        if lib not in running:
+            problems.append(f"{lib}: not installed (the file needs it to load)")
+            continue
         w, r = _major_minor(written[lib]), _major_minor(running[lib])
         ok = {
             "same": w == r,
@@ -98,7 +124,7 @@ def version_problems(fmt: str, written: Mapping[str, str]) -> list[str]:
             "not_older": r[0] == w[0] and r[1] >= w[1],
         }[rule]
         if not ok:
-            problems.append(f"{lib}: written by {written[lib]}, running {running[lib]}")
+            problems.append(f"{lib}: written by {written[lib]}, running {running.get(lib)}")
     return problems
 
 
