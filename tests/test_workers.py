@@ -76,6 +76,13 @@ def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
     ):
         assert text in page
     assert (w.report_dir / "demonstrations.png").stat().st_size > 10_000
+    # every version's export holds its model card; the report links a copy beside it
+    card = (w.models / "v1" / "MODEL_CARD.md").read_text()
+    assert card.startswith("# Model card: svm") and "SYNTHETIC" in card
+    assert (w.report_dir / "MODEL_CARD_v1.html").read_text() == (
+        w.models / "v1" / "MODEL_CARD.html"
+    ).read_text()
+    assert "MODEL_CARD_v1.html" in page
     assert (w.report_dir / "waiting_time.png").is_file()
 
     # the controller on a demonstration the model never saw: release after contact, never before
@@ -104,6 +111,7 @@ def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
     assert run("worker", "--registry", reg, "add", "ana", str(held_out)) == 0
     assert run("worker", "--registry", reg, "train", "ana", "--model", "svm", *FAST) == 0
     assert w.versions() == ["v1", "v2"] and w.latest() == "v2"
+    assert (w.models / "v2" / "MODEL_CARD.md").is_file()
     load_classifier(w.models / "v1")
     import gripnet.deploy.export as ex
 

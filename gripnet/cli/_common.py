@@ -54,3 +54,11 @@ def add_subparser(sub: Any, name: str, help: str, description: str) -> argparse.
         description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+
+
+#: ``--format`` of the commands that run an export (control, simulate, ros-node).
+FORMAT_HELP = (
+    "which exported file to run: onnx (ONNX Runtime, one thread), npz (the compiled SVM), "
+    "torchscript, torch.export, skops or joblib where the export has it (default: the "
+    "manifest's default_format, which runs no pickle)"
+)

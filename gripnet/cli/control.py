@@ -11,6 +11,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import FORMAT_HELP
+
 DESCRIPTION = """\
 Every --period seconds take the newest frames, check them, classify, apply the release policy
 (k consecutive release decisions, optional minimum wait after first contact, latched) and emit
@@ -89,9 +91,7 @@ def register(subparsers: Any) -> None:
         default=None,
         help="hold above this pressure (default: 2 x the training maximum)",
     )
-    p.add_argument(
-        "--format", default=None, help="which exported file to run (default: the manifest's)"
-    )
+    p.add_argument("--format", default=None, help=FORMAT_HELP)
     p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
     p.add_argument(
         "--allow-unqualified",
@@ -119,7 +119,10 @@ def _run(args: argparse.Namespace) -> int:
             raise GripnetError(f"--source {source!r}: expected replay:PATH")
     limit_threads(args.threads)
     model = load_classifier(
-        args.model, format=args.format, allow_unqualified=args.allow_unqualified
+        args.model,
+        format=args.format,
+        allow_unqualified=args.allow_unqualified,
+        threads=args.threads,
     )
     cfg = controller_config(
         model.manifest,

@@ -10,6 +10,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import FORMAT_HELP
+
 
 def register(subparsers: Any) -> None:
     n = subparsers.add_parser("ros-node", help="the release controller as a ROS 1 node")
@@ -26,7 +28,7 @@ def register(subparsers: Any) -> None:
     )
     n.add_argument("--status", default="/gripnet/status", help="std_msgs/String JSON status")
     n.add_argument("--period", type=float, default=0.25)
-    n.add_argument("--format", default=None, help="which exported file to run")
+    n.add_argument("--format", default=None, help=FORMAT_HELP)
     n.add_argument("--threads", type=int, default=1)
     n.add_argument(
         "--name", default="gripnet_release", help="ROS node name (its ~parameters live under it)"
@@ -63,7 +65,10 @@ def _node(args: argparse.Namespace) -> int:
 
     limit_threads(args.threads)
     model = load_classifier(
-        args.model, format=args.format, allow_unqualified=args.allow_unqualified
+        args.model,
+        format=args.format,
+        allow_unqualified=args.allow_unqualified,
+        threads=args.threads,
     )
     run_node(
         model,

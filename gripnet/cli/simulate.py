@@ -9,6 +9,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from gripnet.cli._common import FORMAT_HELP
+
 DESCRIPTION = """\
 Each trial is a fresh synthetic handover streamed frame by frame through the controller. The
 robot holds the object until the controller releases; only then does the load move into the
@@ -55,7 +57,7 @@ def register(subparsers: Any) -> None:
         help=f"seconds after ready from which a release is late (default {DEFAULT_LATE_BOUND_S})",
     )
     p.add_argument("--threads", type=int, default=1, help="inference threads (default 1)")
-    p.add_argument("--format", default=None, help="which exported file to run")
+    p.add_argument("--format", default=None, help=FORMAT_HELP)
     p.add_argument("--out", type=Path, default=None, help="write the summary and trials as JSON")
     p.add_argument(
         "--allow-unqualified",
@@ -79,7 +81,10 @@ def _run(args: argparse.Namespace) -> int:
 
     limit_threads(args.threads)
     model = load_classifier(
-        args.model, format=args.format, allow_unqualified=args.allow_unqualified
+        args.model,
+        format=args.format,
+        allow_unqualified=args.allow_unqualified,
+        threads=args.threads,
     )
     res = simulate(
         model,

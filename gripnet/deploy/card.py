@@ -49,7 +49,7 @@ def _what_it_is(m: Mapping[str, Any]) -> list[Block]:
         ("h2", "What the model is"),
         (
             "p",
-            f"A {model['name']} classifier ({model['kind']}) that reads the tactile glove's "
+            f"Model '{model['name']}' ({model['kind']}): a classifier that reads the tactile glove's "
             f"pressure maps and says whether the worker's grip is firm enough for the robot to "
             f"let go (class 'release') or not yet ('hold'). It sees the last {w['span']} "
             f"frame(s) ({_num(history, '.2f')} s at {_num(fps, 'g')} Hz): {w['k']} frame(s) "
@@ -136,7 +136,7 @@ def _validation(m: Mapping[str, Any], metrics: Mapping[str, Any]) -> list[Block]
             f"Split: {split or 'not recorded'} (split file SHA-256 "
             f"{str(m.get('split_hash'))[:16]}...). Each of its {len(folds)} test fold(s) holds "
             f"out {split or 'a group'} values the fold's model never saw in training"
-            + (f": {'; '.join(held)}." if held else "."),
+            + (f": {' | '.join(held)}." if held else "."),
         )
     )
     skipped = metrics.get("skipped_groups") or []
@@ -228,8 +228,8 @@ def _use(m: Mapping[str, Any], metrics: Mapping[str, Any]) -> list[Block]:
     split = metrics.get("split") or (m.get("selection") or {}).get("split")
     intended = (
         f"Handing the trained objects ({', '.join(objects) or 'see above'}) to "
-        f"{('worker ' + td['worker']) if td.get('worker') else 'the trained users'}, who wears "
-        f"the same glove ({lay.get('name')}, {lay.get('units')}, {_num(lay.get('fps'), 'g')} Hz), "
+        f"{('worker ' + td['worker']) if td.get('worker') else 'the trained users'} "
+        f"({', '.join(td.get('users') or []) or 'see above'}), wearing the same glove ({lay.get('name')}, {lay.get('units')}, {_num(lay.get('fps'), 'g')} Hz), "
         "in the trained grip settings, with the release policy above."
     )
     must_not = [

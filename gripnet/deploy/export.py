@@ -500,7 +500,9 @@ def export_model(
                 "time_subsample": ts,
                 "value_max": facts["value_max"],
                 "contact_level": facts["contact_level"],
-                "synthetic": synth is not None,
+                # synth.json marks a generated dataset; the run's metrics also know when its
+                # recordings were generated (a worker's enrolled synthetic demonstrations)
+                "synthetic": synth is not None or bool(metrics.get("synthetic")),
                 "synth": synth,
             },
             "split_hash": metrics.get("split_hash"),

@@ -102,6 +102,18 @@ def _pct(v: float | None) -> str:
     return "n/a" if v is None else f"{100 * v:.1f} %"
 
 
+def _copy_card(worker: Worker, version: str, out: Path) -> str | None:
+    """The version's MODEL_CARD.html (written by its export) beside the report, or None."""
+    from gripnet.deploy.card import CARD_HTML
+
+    src = worker.models / version / CARD_HTML
+    if not src.is_file():
+        return None  # exported before exports had cards
+    name = f"MODEL_CARD_{version}.html"
+    write_text_atomic(out / name, src.read_text(encoding="utf-8"))
+    return name
+
+
 def write_report(worker: Worker) -> Path:
     """Write ``REGISTRY/NAME/report/report.html`` (and its PNGs) atomically; return its path."""
     from gripnet.profiling import plot_waiting_times, profile_dataset
@@ -152,6 +164,12 @@ def write_report(worker: Worker) -> Path:
         )
         cls = "ok" if summary["qualified"] else "bad"
         parts.append(f"<p class='{cls}'>Why this model: {e(summary['why'])}.</p>")
+        card = _copy_card(worker, summary["version"], out)
+        if card is not None:
+            parts.append(
+                f"<p>Its model card (training data, validation, where it must not be used, "
+                f"height limits): <a href='{e(card)}'>{e(card)}</a>.</p>"
+            )
         rows = []
         for key, run in summary["runs"].items():
             model, split = key.split("/")
