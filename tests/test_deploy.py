@@ -754,3 +754,180 @@ def test_sweep_report_export_control_with_the_commands_only(tmp_path):
     assert released and released == decisions[len(decisions) - len(released) :]
     contact = json.loads((rec / "meta.json").read_text())["events"]["contact_s"]
     assert released[0]["t"] > contact
+
+
+# -- no pickle by default, model.npz / model.skops refusals, the model card --------------------
+
+
+def _rehash(folder: Path, fmt: str) -> None:
+    """Make the manifest list the (edited) file's real hash: a tampered file that passes the
+    SHA-256 check, as from someone who can also edit the manifest."""
+    from gripnet.deploy.manifest import sha256_file
+
+    m = json.loads((folder / "manifest.json").read_text())
+    m["files"][fmt]["sha256"] = sha256_file(folder / m["files"][fmt]["file"])
+    (folder / "manifest.json").write_text(json.dumps(m))
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_the_default_format_loads_and_runs_without_pickle(
+    exports, deploy_dataset, monkeypatch, name
+):
+    import pickle
+
+    import onnxruntime  # noqa: F401  (imported before pickle is taken away)
+
+    def no_pickle(*a, **k):
+        raise AssertionError("pickle used")
+
+    for attr in ("load", "loads", "Unpickler"):
+        monkeypatch.setattr(pickle, attr, no_pickle)
+    exp = exports[name]
+    model = load_classifier(exp.folder)
+    assert model.format == exp.manifest["default_format"] in ("npz", "onnx")
+    index = DatasetIndex.from_folder(deploy_dataset)
+    x = _histories(index, model.span, n=8)
+    want = exp.classifier.predict_proba(x[:, :: model.stride])
+    np.testing.assert_allclose(model.predict_proba(x), want, rtol=0, atol=1e-5)
+
+
+class _Boom:
+    """Unpickling this creates ``path``: proof that a pickle ran."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (str(self.path), "w"))
+
+
+def test_a_model_npz_with_an_object_array_is_refused(exports, tmp_path):
+    folder = tmp_path / "m"
+    shutil.copytree(exports["svm"].folder, folder)
+    with np.load(folder / "model.npz", allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    marker = tmp_path / "pickle_ran"
+    bad = dict(arrays, coef=np.array([_Boom(marker)], dtype=object))
+    np.savez(folder / "model.npz", **bad)  # an object array is stored as a pickle
+    _rehash(folder, "npz")
+    with pytest.raises(ModelLoadError, match="array 'coef' cannot be read safely"):
+        load_classifier(folder)
+    assert not marker.exists()
+    # wrong kinds and shapes are refused with the array's name, not a wrong answer later
+    np.savez(folder / "model.npz", **dict(arrays, gamma=np.array([1.0, 2.0])))
+    _rehash(folder, "npz")
+    with pytest.raises(ModelLoadError, match="array 'gamma' is float64 of rank 1"):
+        load_classifier(folder)
+    np.savez(folder / "model.npz", **dict(arrays, sv=arrays["sv"][:, :3]))
+    _rehash(folder, "npz")
+    with pytest.raises(ModelLoadError, match="sizes do not fit"):
+        load_classifier(folder)
+    np.savez(folder / "model.npz", **{k: v for k, v in arrays.items() if k != "a"})
+    _rehash(folder, "npz")
+    with pytest.raises(ModelLoadError, match="missing array"):
+        load_classifier(folder)
+    np.savez(folder / "model.npz", **arrays)  # the original arrays load again
+    _rehash(folder, "npz")
+    load_classifier(folder)
+
+
+def test_a_model_skops_with_an_untrusted_type_is_refused(exports, tmp_path):
+    import skops.io as sio
+
+    from gripnet.deploy.loader import SKOPS_TRUSTED
+
+    folder = tmp_path / "m"
+    shutil.copytree(exports["svm"].folder, folder)
+    art = sio.load(folder / "model.skops", trusted=list(SKOPS_TRUSTED))
+    art.estimator = _Boom(tmp_path / "ran")
+    sio.dump(art, folder / "model.skops")
+    _rehash(folder, "skops")
+    with pytest.raises(ModelLoadError, match="outside gripnet's trusted list.*_Boom"):
+        load_classifier(folder, format="skops")
+    assert not (tmp_path / "ran").exists()
+
+
+def test_extra_formats_are_for_sklearn_models_only(deploy_dataset, tmp_path):
+    run = make_run(tmp_path / "run", deploy_dataset, "cnn")
+    with pytest.raises(ExportError, match="for scikit-learn models"):
+        export_model(run, tmp_path / "out", trainer=dict(TRAINER), formats=("joblib",))
+    with pytest.raises(ExportError, match="unknown extra format"):
+        export_model(run, tmp_path / "out", trainer=dict(TRAINER), formats=("pickle",))
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_model_card_is_generated_from_the_manifest_and_the_metrics(exports, tmp_path):
+    from gripnet.deploy.card import card_blocks, render_html, render_markdown
+    from gripnet.deploy.export import _gate_record
+    from gripnet.safety import format_height, strict_limit
+
+    exp = exports["svm"]
+    m = exp.manifest
+    metrics = json.loads((Path(m["selection"]["run_dir"]) / "metrics.json").read_text())
+    card = (exp.folder / "MODEL_CARD.md").read_text()
+    assert card == render_markdown(card_blocks(m, metrics))  # generated, not hand-written
+    assert (exp.folder / "MODEL_CARD.html").read_text() == render_html(card_blocks(m, metrics))
+    assert f"Operating threshold: {m['threshold']:.4f}" in card
+    assert "Real recordings" in card and "SYNTHETIC" not in card
+    assert (
+        "users: u1, u2" in card and "hammer_10oz (0.423 kg, 8 recording(s), locations 0, 1)" in card
+    )
+    assert (
+        f"frames: {m['training_data']['n_frames']}" in card
+        and "grid 6 x 5, 26 real sensels" in card
+    )
+    assert "heavier than the heaviest trained one (hammer_10oz, 0.423 kg)" in card
+    lim = strict_limit(0.423)
+    assert f"| hammer_10oz | 0.423 | {format_height(lim.height_m)} (face) |" in card
+    assert "does not permit transient contact" in card
+    assert m["files"]["npz"]["sha256"] in card and "default format: npz" in card
+    assert "No per-handover test outcomes" in card  # this run recorded none
+    # a run with a per-handover gate: its counts, bounds and worst fold are on the card
+    events = {
+        "n": 40,
+        "counts": {"success": 30, "early": 1, "late": 4, "no_release": 5},
+        "rates": {"success": 0.75, "early": 0.025, "late": 0.1, "no_release": 0.125},
+        "ci95": {
+            "success": [0.59, 0.87],
+            "early": [0.0006, 0.13],
+            "late": [0.03, 0.24],
+            "no_release": [0.04, 0.27],
+        },
+        "early_upper95": 0.1146,
+        "worst_fold": {"fold": 2, "name": "location=1", "n": 20, "early": 1, "early_rate": 0.05},
+        "trials_to_certify": 299,
+    }
+    metrics2 = dict(metrics, aggregate={"events": events}, synthetic=True)
+    gated = dict(
+        m,
+        safety_gate=_gate_record(metrics2, 0.01),
+        qualified=False,
+        qualified_reason="1/40 handovers early (2.50 %) > cap 1.00 %",
+        training_data=dict(m["training_data"], synthetic=True),
+    )
+    text = render_markdown(card_blocks(gated, metrics2))
+    assert "| early | 1 | 2.5 % | 0.1 % - 13.0 % |" in text
+    assert "upper 95 % bound 11.46 %" in text and "worst fold: location=1 with 1/20 early" in text
+    assert "NOT QUALIFIED" in text and "1/40 handovers early" in text
+    assert "SYNTHETIC" in text and "for real handovers: it was trained on synthetic data" in text
+
+
+def test_control_and_simulate_run_the_onnx_file(synthetic_export, tmp_path):
+    from gripnet.cli import main
+
+    exp, ds = synthetic_export
+    rec = sorted(p for p in ds.iterdir() if (p / "meta.json").is_file())[0]
+    got = {}
+    for fmt in ("npz", "onnx"):
+        sink = tmp_path / f"{fmt}.jsonl"
+        args = ["-q", "control", "--model", str(exp.folder), "--speed", "max", "--sink", str(sink)]
+        assert main([*args, "--source", f"replay:{rec}", "--format", fmt]) == 0
+        got[fmt] = [json.loads(x) for x in sink.read_text().splitlines()]
+    assert [d["decision"] for d in got["onnx"]] == [d["decision"] for d in got["npz"]]
+    p_onnx = np.array([d["p_release"] for d in got["onnx"]], dtype=float)
+    p_npz = np.array([d["p_release"] for d in got["npz"]], dtype=float)
+    np.testing.assert_allclose(p_onnx, p_npz, rtol=0, atol=1e-5)
+    out = tmp_path / "trials.json"
+    args = ["-q", "simulate", "--model", str(exp.folder), "--n", "1", "--seed", "1"]
+    assert main([*args, "--world", "same", "--out", str(out), "--format", "onnx"]) == 0
+    assert json.loads(out.read_text())["summary"]["format"] == "onnx"
