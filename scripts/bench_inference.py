@@ -3,17 +3,20 @@
 
     python scripts/bench_inference.py [--data datasets/synthetic_tiny] [--out outputs/bench_inference]
 
-Trains one fold of the SVM, the CNN and the GRU with `gripnet-train` (the tiny synthetic set
-is made and labelled on first use), exports each with `gripnet export`'s code, loads every
-format through `gripnet.deploy.load_classifier` and times, on one thread:
+Trains one fold of the SVM, the CNN, the GRU and the pooled-pressure models (pressure_sum,
+hgb, minirocket) with `gripnet-train` (the tiny synthetic set is made and labelled on first
+use), exports each with `gripnet export`'s code (scikit-learn models also as model.joblib, the
+format they had before ONNX), loads every format through `gripnet.deploy.load_classifier`
+(ONNX Runtime with one intra-op thread) and times, on one thread:
 
 * latency at batch 1 (one decision, the controller's case), p50 and p99 over --repeats calls;
 * throughput in frames per second at batch --batch (many gloves in one process);
 
 against the naive paths in the same run: scikit-learn's own ``predict_proba`` on the same
-fitted SVM, and the eager (un-exported) LightningModule for the torch nets. The last rows time
-the whole controller decision (frame checks + model + policy) on the exported winner formats.
-Targets: p99 under 1 ms at batch 1, and 10,000 frames/s (100 gloves at 100 Hz) batched.
+fitted estimator, and the eager (un-exported) LightningModule for the torch nets. The rows
+marked ``*`` are the manifest's default format; the last row of each model times the whole
+controller decision (frame checks + model + policy) on it. Targets for every default format:
+p99 <= 0.3 ms at batch 1 and >= 20,000 frames/s batched, on one core.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-TARGET_P99_MS = 1.0
-TARGET_FPS = 10_000
+TARGET_P99_MS = 0.3
+TARGET_FPS = 20_000
+SKLEARN_MODELS = ("svm", "pressure_sum", "hgb", "minirocket")
 
 
 def _train(model: str, data: str, out: Path, extra: list[str]) -> Path:
@@ -116,12 +120,22 @@ def main() -> None:
 
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    plans = {"svm": [], "cnn": ["model.optim.max_epochs=3"], "gru": ["model.optim.max_epochs=3"]}
+    plans = {
+        "svm": [],
+        "pressure_sum": [],
+        "hgb": [],
+        "minirocket": [],
+        "cnn": ["model.optim.max_epochs=3"],
+        "gru": ["model.optim.max_epochs=3"],
+    }
     exports = {}
     for name, extra in plans.items():
         run = _train(name, args.data, args.out, extra)
         exports[name] = export_model(
-            run, args.out / f"model_{name}", trainer={"progress_bar": False, "num_threads": 1}
+            run,
+            args.out / f"model_{name}",
+            trainer={"progress_bar": False, "num_threads": 1},
+            formats=("joblib",) if name in SKLEARN_MODELS else (),
         )
     for extra in args.export:
         model = load_classifier(extra, allow_unqualified=True)
@@ -136,10 +150,16 @@ def main() -> None:
             frames = np.linspace(span, rec.n_frames - 1, args.batch).astype(int)
             x = window_frames(index, 0, frames, span, 1)
             one = x[:1]
-            if m["model"]["kind"] == "sklearn":
-                art = load_classifier(exp.folder, allow_unqualified=True)._impl
+            if m["model"]["kind"] == "sklearn" and exp.classifier is not None:
+
+                def own(batch, clf=exp.classifier, stride=stride):
+                    return clf.predict_proba(batch[:, ::stride])
+
+                naive = [("sklearn predict_proba (naive)", own)]
+            elif m["model"]["kind"] == "sklearn" and "joblib" in m["files"]:
+                art = load_classifier(exp.folder, format="joblib", allow_unqualified=True)._impl
                 naive = [("sklearn predict_proba (naive)", art.predict_proba_reference)]
-            elif exp.classifier is None:
+            elif m["model"]["kind"] == "sklearn" or exp.classifier is None:
                 naive = []  # an existing torch export: no in-memory module to compare with
             else:
                 module = GripLightningModule(exp.classifier.model).eval()
@@ -149,9 +169,10 @@ def main() -> None:
                         return torch.sigmoid(module(torch.from_numpy(batch[:, ::stride])))
 
                 naive = [("eager LightningModule (naive)", eager)]
+            default = m["default_format"]
             paths = naive + [
                 (
-                    f"exported {fmt}",
+                    f"exported {fmt}{' *' if fmt == default else ''}",
                     load_classifier(exp.folder, format=fmt, allow_unqualified=True).predict_proba,
                 )
                 for fmt in m["files"]
@@ -196,7 +217,16 @@ def main() -> None:
     for name, label, p50, p99, fps, speedup in rows:
         f = f"{fps:>10.0f}" if fps == fps else f"{'-':>10}"
         print(f"{name:<24} {label:<38} {p50:>8.3f} {p99:>8.3f} {f} {speedup:>11.1f}x")
-    print(f"targets: p99 < {TARGET_P99_MS} ms at batch 1; >= {TARGET_FPS} frames/s batched")
+    print(
+        f"* the manifest's default format (runs no pickle); targets for it: p99 <= "
+        f"{TARGET_P99_MS} ms at batch 1, >= {TARGET_FPS} frames/s batched"
+    )
+    missed = [
+        f"{name} {label.split()[1]}"
+        for name, label, _, p99, fps, _ in rows
+        if label.endswith("*") and (p99 > TARGET_P99_MS or fps < TARGET_FPS)
+    ]
+    print("default formats missing a target: " + (", ".join(missed) if missed else "none"))
 
 
 if __name__ == "__main__":

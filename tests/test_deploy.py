@@ -931,3 +931,64 @@ def test_control_and_simulate_run_the_onnx_file(synthetic_export, tmp_path):
     args = ["-q", "simulate", "--model", str(exp.folder), "--n", "1", "--seed", "1"]
     assert main([*args, "--world", "same", "--out", str(out), "--format", "onnx"]) == 0
     assert json.loads(out.read_text())["summary"]["format"] == "onnx"
+
+
+# estimator variants the exports above do not cover: name -> (params, k, stride)
+ONNX_VARIANTS = {
+    "svm": ({"normalization": "per_frame"}, 1, 1),
+    "svm_minmax": ({"normalization": "minmax", "class_weight": "balanced"}, 2, 3),
+    "svm_none": ({"normalization": "none", "gamma": 0.001}, 1, 1),
+    "ensemble": (
+        {"method": "stacking", "member_params": {"random_forest": {"n_estimators": 5}}},
+        1,
+        1,
+    ),
+    "ensemble_weights": ({"members": ["svm", "mlp"], "weights": [2.0, 1.0]}, 1, 1),
+    "pressure_sum": ({"rate": False}, 1, 1),
+    "hgb": (
+        {"pool": "regions", "frames": "all", "lags": [1, 3], "stability": True, "max_iter": 10},
+        4,
+        2,
+    ),
+    "minirocket": ({"pool": "regions", "n_features": 336}, 12, 1),
+}
+
+
+@pytest.mark.parametrize("variant", ONNX_VARIANTS)
+def test_onnx_graphs_match_every_estimator_variant(variant):
+    from gripnet.deploy.artifacts import SklearnReleaseModel, compile_sklearn, window_span
+    from gripnet.deploy.onnx_graph import onnx_session, sklearn_onnx
+    from gripnet.models.registry import build_model
+    from gripnet.models.sklearn_models import sensel_features
+
+    mask = np.ones((6, 5), dtype=bool)
+    mask[0, 0] = mask[5, 4] = False
+    cells = np.flatnonzero(mask.ravel())
+    regions = {"left": cells[::2], "right": cells[1::2]}
+    layout = layout_from_mask(mask, regions=regions, fps=20.0)
+    params, k, stride = ONNX_VARIANTS[variant]
+    name = variant if variant == "pressure_sum" else variant.split("_")[0]
+    est = build_model(name, params, layout=layout, seed=0, k=k)
+    rng = np.random.default_rng(1)
+    span = window_span(k, stride)
+    frames = rng.integers(0, 40, size=(300, span, 6, 5)).astype(np.float32)
+    frames[:60] = 0.0  # an untouched glove: all-zero windows (PPV ties at a zero bias)
+    frames[60:90] = 7.0  # a constant grip
+    force = frames[:, -1].sum((1, 2))
+    y = (force > np.median(force)).astype(int)
+    est.fit(sensel_features(frames[:, ::stride], layout), y)
+    art = SklearnReleaseModel(
+        est,
+        sensel_index=layout.sensel_index,
+        shape=layout.shape,
+        k=k,
+        stride=stride,
+        compiled=compile_sklearn(est),
+    )
+    session = onnx_session(sklearn_onnx(art))
+    ref = est.predict_proba(sensel_features(frames[:, ::stride], layout))[:, 1]
+    got = session.run(None, {"frames": frames})[0]
+    assert got.shape == (300,) and got.dtype == np.float32
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-5)
+    one = session.run(None, {"frames": frames[100:101]})[0]  # batch 1 gives the batch's number
+    np.testing.assert_allclose(one, got[100:101], rtol=0, atol=1e-6)

@@ -14,7 +14,10 @@ way the run chose its evaluated one (``eval.threshold_on``): by default grouped 
 validation on whole-recording replays of the scope (leave one location out, else one
 recording; :mod:`gripnet.replays`) -- the lowest threshold whose pooled per-handover
 early-release rate there stays within the run's ``eval.max_early_release``; with the frame
-rules of older runs, on the validation recordings' frames with the fitted model. Nothing is swapped in until every file has been loaded back through
+rules of older runs, on the validation recordings' frames with the fitted model. The files:
+``model.onnx`` for every model, ``model.npz`` (the compiled SVM) or ``model.ts`` and
+``model.pt2`` (torch nets), ``model.skops`` / ``model.joblib`` when asked for, and the model
+card. Nothing is swapped in until every file has been loaded back through
 :func:`~gripnet.deploy.loader.load_classifier` and gives the in-memory model's probabilities;
 then :func:`~gripnet.deploy.publish.publish` makes it the export at ``out`` in one atomic step.
 """

@@ -4,8 +4,9 @@
 oldest frame first, see :func:`~gripnet.models.sklearn_models.sensel_features`) into a few
 pooled pressure channels per frame and their causal changes. It is the first step of the
 fitted pipelines of ``pressure_sum``, ``hgb`` and ``minirocket``, so training, evaluation,
-``gripnet export`` and the controller compute it identically: the exported ``model.joblib``
-holds it with the rest of the estimator.
+``gripnet export`` and the controller compute it identically: the exported ``model.onnx``
+holds it as graph nodes in front of the rest of the estimator (``model.joblib`` and
+``model.skops``, when asked for, hold the transformer itself).
 
 Why pooling: a grip at another location of the object, or by a hand that sits a little
 differently in the glove, moves the pressure across neighbouring sensels, while the force a

@@ -13,7 +13,8 @@
    early-release rate (or its upper 95 % bound, ``eval.gate=bound``) is within the cap; when
    none is, the one with the fewest early releases, and the report says so.
 4. Refit it on all the worker's recordings (``gripnet export``'s code) into ``models/vN``,
-   its manifest saying whether it ``qualified``, and only then -- and only if it qualified --
+   its manifest saying whether it ``qualified`` and its model card (``MODEL_CARD.md`` and
+   ``.html``) saying what it was trained and validated on, and only then -- and only if it qualified --
    point ``models/latest`` at it. A crash anywhere before that last step leaves ``latest``
    where it was; so does a model that broke the cap (it stays in ``models/vN`` to look at,
    and loads only with ``allow_unqualified``).
