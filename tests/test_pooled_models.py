@@ -297,7 +297,9 @@ def test_pooled_models_export_reload_and_drive_the_controller(name, pooled_datas
     m = exp.manifest
     span = (spec.k - 1) * spec.stride + 1
     assert m["window"] == {"k": spec.k, "stride": spec.stride, "span": span}
-    assert m["model"]["name"] == name and set(m["files"]) == {"joblib"}
+    # ONNX by default (the pooling and MiniRocket inside the graph), no pickle
+    assert m["model"]["name"] == name and set(m["files"]) == {"onnx"}
+    assert m["default_format"] == "onnx"
     index = DatasetIndex.from_folder(pooled_dataset)
     model = load_classifier(exp.folder, layout=index.layout, window=(spec.k, spec.stride))
     n = index.recordings[0].n_frames
