@@ -37,6 +37,11 @@ from gripnet.deploy.manifest import (
 from gripnet.errors import ModelLoadError
 from gripnet.sensors import SensorLayout
 
+# Large batches run through ONNX Runtime this many rows at a time: the intermediates of a
+# small chunk stay in the CPU cache (1.3-3x the frames/s of one 1024-row call on one core for
+# MiniRocket, the CNN and the GRU here); a row's result does not depend on its chunk.
+ONNX_CHUNK = 32
+
 
 class DeployedClassifier:
     """One interface for every export format: ``predict_proba(frames)`` and ``decide(frames)``.
@@ -75,7 +80,14 @@ class DeployedClassifier:
             run = impl.run
 
             def _onnx_predict(frames: np.ndarray) -> np.ndarray:
-                return run(None, {"frames": frames})[0]
+                if len(frames) <= ONNX_CHUNK:
+                    return run(None, {"frames": frames})[0]
+                return np.concatenate(
+                    [
+                        run(None, {"frames": frames[s : s + ONNX_CHUNK]})[0]
+                        for s in range(0, len(frames), ONNX_CHUNK)
+                    ]
+                )
 
             self._predict = _onnx_predict
         else:

@@ -353,24 +353,24 @@ def _minirocket(g: GraphBuilder, mr: Any, x: str) -> tuple[str, int]:
         )
         response = g.op("Sub", g.op("Mul", g.const(3.0), g.op("Add", g.op("Add", a, b), c)), total)
         biases = np.stack([mr.biases_[combo + kernel] for kernel in range(N_KERNELS)])  # [84, F]
-        valid = np.ones((N_KERNELS, length, 1))
+        # positions outside the reference's unpadded half read -inf: never above a bias
+        outside = np.zeros((N_KERNELS, length))
         count = np.full((N_KERNELS, 1), float(length))
         for kernel in range(N_KERNELS):
             if (d_index + kernel) % 2:  # the reference's unpadded half
-                valid[kernel, :pad] = 0.0
-                valid[kernel, length - pad :] = 0.0
+                outside[kernel, :pad] = -np.inf
+                outside[kernel, length - pad :] = -np.inf
                 count[kernel] = float(length - 2 * pad)
+        if np.isinf(outside).any():
+            response = g.op("Add", response, g.const(outside[None], "outside"))
         above = g.op(
             "Greater",
             g.op("Unsqueeze", response, g.const([3], "a", np.int64)),
             g.const(biases[:, None, :], "bias"),
         )  # [N, 84, L, F]
-        hits = g.op("Mul", g.double(above), g.const(valid, "valid"))
-        ppv = g.op(
-            "Div",
-            g.op("ReduceSum", hits, g.const([2], "a", np.int64), keepdims=0),
-            g.const(count, "count"),
-        )
+        # counts of at most L hits: exact in float32, half the memory of float64
+        hits = g.op("ReduceSum", g.float(above), g.const([2], "a", np.int64), keepdims=0)
+        ppv = g.op("Div", g.double(hits), g.const(count, "count"))
         parts.append(g.op("Reshape", ppv, g.const([0, N_KERNELS * n_feat], "shape", np.int64)))
         combo += N_KERNELS
     out = parts[0] if len(parts) == 1 else g.op("Concat", *parts, axis=1)
