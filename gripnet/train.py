@@ -1,5 +1,8 @@
 """``gripnet-train``: the Hydra entry point (composes ``conf/train.yaml``).
 
+The configs come from :func:`gripnet.configs.config_path` (``pkg://gripnet.conf`` once
+installed); ``--config-dir DIR`` or ``hydra.searchpath=[file://DIR]`` add a user's own folder.
+
 Thin by design: it composes the configuration and hands it to
 :func:`gripnet.experiment.run_experiment`, which writes ``metrics.json``, the per-frame
 predictions and TensorBoard logs into the run folder.
@@ -7,18 +10,13 @@ predictions and TensorBoard logs into the run folder.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import hydra
 from omegaconf import DictConfig
 
-CONFIG_DIR = os.environ.get(
-    "GRIPNET_CONFIG_DIR", str(Path(__file__).resolve().parent.parent / "conf")
-)
+from gripnet.configs import config_path
 
 
-@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="train")
+@hydra.main(version_base="1.3", config_path=config_path(), config_name="train")
 def _main(cfg: DictConfig) -> float:
     if cfg.task in ("guess_ratio", "demo_length"):
         from gripnet.curves import run_curve

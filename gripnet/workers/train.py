@@ -76,12 +76,9 @@ def readiness(index: DatasetIndex) -> Readiness:
 
 
 def _compose(overrides: Sequence[str]) -> Any:
-    from hydra import compose, initialize_config_dir
+    from gripnet.configs import compose_train
 
-    from gripnet.train import CONFIG_DIR
-
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="train", overrides=list(overrides))
+    return compose_train(overrides)
 
 
 def _run(

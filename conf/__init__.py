@@ -1,0 +1,1 @@
+"""gripnet's Hydra configs; the wheel ships this folder as the package ``gripnet.conf``."""
