@@ -288,6 +288,34 @@ def test_datamodule_bad_inputs(tmp_path):
         GripDataModule(root, {"kind": "location"}).train_dataloader()
 
 
+def test_datamodule_makes_its_data_through_the_library_not_the_cli(tmp_path, monkeypatch):
+    import logging
+
+    import gripnet.cli
+    import gripnet.synth.generate as generate
+    from gripnet.data.datamodule import GripDataModule
+
+    made = []
+
+    def fake_generate(preset, out, seed, **kw):
+        made.append((preset, seed))
+        return make_labelled_dataset(out, users=("u1",), objects=("hammer_10oz",), labelled=False)
+
+    def fail(*args, **kwargs):
+        pytest.fail("library code went through the command line")
+
+    monkeypatch.setattr(generate, "generate_dataset", fake_generate)
+    monkeypatch.setattr(gripnet.cli, "main", fail)
+    monkeypatch.setattr(logging, "basicConfig", fail)
+    dm = GripDataModule(tmp_path / "ds", {"kind": "location"}, synth={"preset": "tiny", "seed": 3})
+    # recordings without audio or a command cannot be labelled: an exception, not an exit code
+    with pytest.raises(
+        DatasetError, match=r"ds: 6 recording\(s\) could not be labelled: u1-hammer_10oz-L0-"
+    ):
+        dm.prepare_data()
+    assert made == [("tiny", 3)]
+
+
 @pytest.mark.parametrize(
     "kind", ["known", "known_blocked", "location", "gesture", "user", "object"]
 )

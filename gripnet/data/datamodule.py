@@ -19,7 +19,9 @@ This is the only module of :mod:`gripnet.data` that imports Lightning (a slow im
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -41,7 +43,10 @@ from gripnet.data.splits import (
     window_span,
 )
 from gripnet.errors import DatasetError, SplitError
+from gripnet.progress import progress_bar
 from gripnet.recording import LABELS_FILE
+
+log = logging.getLogger(__name__)
 
 
 def _plain(value: Any) -> Any:
@@ -83,6 +88,37 @@ def _lock(path: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _synthesise(path: Path, preset: str, seed: int) -> None:
+    """Generate the synthetic dataset ``preset`` into ``path`` (what ``gripnet synth`` does)."""
+    from gripnet.synth.generate import generate_dataset
+
+    start = time.perf_counter()
+    ds = generate_dataset(preset, path, seed, progress=progress_bar(f"synth {preset}"))
+    log.info(
+        "wrote %d synthetic recording(s) of preset %s (seed %d) to %s in %.1f s",
+        len(ds),
+        preset,
+        seed,
+        ds.root,
+        time.perf_counter() - start,
+    )
+
+
+def _label(path: Path) -> None:
+    """Label ``path`` with the default rule (what ``gripnet label`` does); failures raise."""
+    from gripnet.labeling.labeler import label_dataset
+
+    report = label_dataset(path, progress=progress_bar("label"))
+    if not report.ok:
+        shown = "; ".join(msg for _, msg in report.failures[:5])
+        more = len(report.failures) - 5
+        raise DatasetError(
+            f"{path}: {len(report.failures)} recording(s) could not be labelled: {shown}"
+            + (f" (and {more} more)" if more > 0 else "")
+        )
+    log.info("labelled %d recording(s) in %s", len(report.results), path)
 
 
 class GripDataModule(LightningDataModule):
@@ -183,23 +219,13 @@ class GripDataModule(LightningDataModule):
     def _ensure_dataset(self) -> None:
         if (self.path / MANIFEST_FILE).is_file() or not self.synth:
             return
-        from gripnet.cli import main as cli
-
         with _lock(self.path):
             if not (self.path / MANIFEST_FILE).is_file():
-                preset = str(self.synth.get("preset", "tiny"))
-                seed = int(self.synth.get("seed", 0))
-                rc = cli(
-                    ["synth", "--preset", preset, "--out", str(self.path), "--seed", str(seed)]
+                _synthesise(
+                    self.path, str(self.synth.get("preset", "tiny")), int(self.synth.get("seed", 0))
                 )
-                if rc:
-                    raise DatasetError(
-                        f"{self.path}: `gripnet synth --preset {preset}` failed (exit {rc})"
-                    )
             if self._unlabelled():
-                rc = cli(["label", str(self.path)])
-                if rc:
-                    raise DatasetError(f"{self.path}: `gripnet label` failed (exit {rc})")
+                _label(self.path)
 
     def _unlabelled(self) -> bool:
         ds = DatasetFolder(self.path)
