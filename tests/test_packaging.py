@@ -116,6 +116,8 @@ def test_the_wheel_ships_the_configs_and_runs_from_an_empty_folder(tmp_path):
     shipped = {f"gripnet/conf/{p.relative_to(CONF).as_posix()}" for p in CONF.rglob("*.yaml")}
     assert shipped <= names and "gripnet/conf/__init__.py" in names
     assert "gripnet/py.typed" in names
+    assert "gripnet/report/templates/report.html.j2" in names
+    assert "gripnet/workers/templates/report.html.j2" in names
     # The environment's own packages (torch, lightning, ...) are reused; gripnet comes only
     # from the wheel, never from this checkout.
     env_dir = tmp_path / "venv"

@@ -536,3 +536,39 @@ def test_report_of_a_real_run(tmp_path, labelled_dataset):
     w = _strict_json(res.out / "winner.json")
     assert w["winner"] is None or w["winner"]["model"] in {"random_forest", "svm"}
     assert w["winner"] is not None or w["reason"]
+
+
+def test_report_page_escapes_every_user_text():
+    """Folder names, warnings and crash logs are text on the page, never markup."""
+    from gripnet.report.collect import MissingRun
+    from gripnet.report.html import Page, render
+
+    evil = "<script>alert('x')</script> & co"
+    page = Page(
+        sweep_dir=f"/runs/{evil}",
+        generated="2026-01-01 00:00",
+        version="0.1.0",
+        synthetic=True,
+        runs=[],
+        missing=[MissingRun(dir=f"3_{evil}", reason=evil, log_tail=(evil, "Traceback"))],
+        warnings=[evil],
+        rows=[],
+        csv_name="comparison.csv",
+        winner={"rule_name": "events", "rule": evil, "reason": evil, "candidates": []},
+        winner_file="winner.json",
+        accuracy_png=None,
+        known_unseen=None,
+        user_tables=[],
+        timing_tables=[],
+        traces_png=None,
+        traces_caption=evil,
+        traces_notes=[evil],
+        height_regions=evil,
+        height_problems=[evil],
+    )
+    text = render(page)
+    assert "<script>" not in text and "&lt;script&gt;" in text
+    assert text.count("&amp; co") == 12  # every place it was given (the sweep folder twice)
+    assert "<pre>&lt;script&gt;" in text and "</pre></li>" in text
+    assert "SYNTHETIC DATA" in text and "No winner." in text
+    assert text.startswith("<!DOCTYPE html>") and text.endswith("</body></html>\n")

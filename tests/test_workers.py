@@ -214,3 +214,33 @@ def test_a_model_that_did_not_qualify_never_becomes_latest(demos, tmp_path, caps
         load_classifier(w.models / "v2")
     with pytest.warns(UserWarning, match="unqualified"):
         assert load_classifier(w.models / "v2", allow_unqualified=True).warnings
+
+
+def test_worker_page_escapes_every_user_text():
+    from gripnet.workers.report import render
+
+    evil = "<img src=x onerror=alert(1)> & co"
+    text = render(
+        name=evil,
+        n_demonstrations=3,
+        written="2026-01-01 00:00",
+        synthetic=False,
+        model={
+            "version": evil,
+            "name": evil,
+            "sure": "at least 60 % sure",
+            "qualified": False,
+            "why": evil,
+            "rows": [
+                {"what": evil, "right": "80.0 %", "too_early": "0.0 %", "n_test": 5, "weak": True}
+            ],
+        },
+        wait={"median": "1.20", "n": 3, "recommended": "0.90"},
+        waiting_png="waiting_time.png",
+        advice=[evil],
+        traces_png="demonstrations.png",
+    )
+    assert "<img src=x" not in text and "&lt;img src=x onerror=alert(1)&gt; &amp; co" in text
+    assert text.count("&amp; co") == 8  # title, heading, version, model, why, row, wait, advice
+    assert "<tr style='background:#fdecea'>" in text and "<p class='bad'>Why this model" in text
+    assert "gripnet control --min-wait 0.90" in text and "Synthetic" not in text

@@ -7,7 +7,6 @@ experiments that were not in the sweep) and when the data are synthetic.
 
 from __future__ import annotations
 
-import html
 import math
 import os
 from collections.abc import Sequence
@@ -25,6 +24,7 @@ from gripnet.report.tables import (
     pct,
     timing_row_kinds,
 )
+from gripnet.templates import render_template
 
 REPORT_HTML = "report.html"
 
@@ -78,32 +78,13 @@ class Page:
     height_problems: Sequence[str] = ()
 
 
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _table(header: Sequence[str], body: Sequence[Sequence[str]], left: int = 1) -> str:
-    """An HTML table whose first ``left`` columns are text (left-aligned)."""
-    th = "".join(
-        f'<th class="{"l" if i < left else ""}">{_e(h)}</th>' for i, h in enumerate(header)
-    )
-    trs = [
-        "<tr>"
-        + "".join(f'<td class="{"l" if i < left else ""}">{_e(c)}</td>' for i, c in enumerate(row))
-        + "</tr>"
-        for row in body
-    ]
-    return f"<table><thead><tr>{th}</tr></thead><tbody>{''.join(trs)}</tbody></table>"
-
-
-def _small_table(t: Table, kinds: Sequence[str] | str = "fraction") -> str:
+def _small_table(t: Table, kinds: Sequence[str] | str = "fraction") -> dict[str, Any]:
     per_row = [kinds] * len(t.rows) if isinstance(kinds, str) else list(kinds)
     body = [
         [label, *(t.cell_text(v, k) for v in cells)]
         for (label, cells), k in zip(t.rows, per_row, strict=True)
     ]
-    note = f'<div class="note">{_e(t.note)}</div>' if t.note else ""
-    return f"<h3>{_e(t.title)}</h3>" + _table(["", *t.columns], body) + note
+    return {"title": t.title, "header": ["", *t.columns], "body": body, "note": t.note}
 
 
 _EXTRA_COLUMNS = (
@@ -115,101 +96,76 @@ _EXTRA_COLUMNS = (
 )
 
 
-def _comparison(rows: Sequence[ComparisonRow]) -> str:
+def _comparison(rows: Sequence[ComparisonRow]) -> dict[str, Any]:
     cols = (*PRINT_COLUMNS, *_EXTRA_COLUMNS)
-    return _table([h for h, _ in cols], [[f(r) for _, f in cols] for r in rows], left=2)
+    return {"header": [h for h, _ in cols], "body": [[f(r) for _, f in cols] for r in rows]}
 
 
-def _winner(w: dict[str, Any], winner_file: str) -> str:
-    out = [f"<p><b>Rule</b> (<code>--rule {_e(w['rule_name'])}</code>): {_e(w['rule'])}.</p>"]
+def _nan(v: Any) -> float:
+    return math.nan if v is None else v
+
+
+def _winner(w: dict[str, Any]) -> dict[str, Any]:
+    """The winner section's text pieces, formatted (the template only lays them out)."""
+    out: dict[str, Any] = {
+        "rule_name": w["rule_name"],
+        "rule": w["rule"],
+        "kind": "none",
+        "reason": w.get("reason"),
+        "notes": [],
+    }
     win = w.get("winner")
     ev = (win or {}).get("events") or {}
+    if win:
+        out |= {
+            "label": win["label"],
+            "split": w["split"],
+            "cap_pct": pct(w["cap"], digits=2),
+            "run_dir": win["run_dir"],
+            "split_hash": str(win["split_hash"])[:12],
+        }
     if win and w.get("rule_name") == "events" and ev.get("n"):
-        worst = ev.get("worst_fold_early_rate")
-        out.append(
-            '<div class="ok"><b>Winner: '
-            f"{_e(win['label'])}</b> on unseen {_e(w['split'])}: {ev['early']} of {ev['n']} "
-            f"replayed handovers released early ({pct(ev['early_rate'], digits=2)} %, upper 95 % "
-            f"bound {pct(ev['early_upper95'], digits=2)} %, worst fold "
-            f"{pct(worst if worst is not None else math.nan)} %; cap {pct(w['cap'], digits=2)} %), "
-            f"success {pct(ev['success_rate'])} %, late {pct(ev['late_rate'])} %, no release "
-            f"{pct(ev['no_release_rate'])} %. Certifying the cap at 95 % confidence takes "
-            f"{ev.get('trials_to_certify') or 'n/a'} handovers with none early. Run to export: "
-            f"<code>{_e(win['run_dir'])}</code> (split hash "
-            f"<code>{_e(str(win['split_hash'])[:12])}</code>).</div>"
-        )
-        if win.get("warning"):
-            out.append(f'<p class="warn">{_e(win["warning"])}</p>')
-        if win.get("export_note"):
-            out.append(f'<p class="warn">{_e(win["export_note"])}</p>')
+        out |= {
+            "kind": "events",
+            "early": ev["early"],
+            "n": ev["n"],
+            "early_pct": pct(ev["early_rate"], digits=2),
+            "upper95_pct": pct(ev["early_upper95"], digits=2),
+            "worst_pct": pct(_nan(ev.get("worst_fold_early_rate"))),
+            "success_pct": pct(ev["success_rate"]),
+            "late_pct": pct(ev["late_rate"]),
+            "no_release_pct": pct(ev["no_release_rate"]),
+            "trials": ev.get("trials_to_certify") or "n/a",
+        }
+        out["notes"] = [n for n in (win.get("warning"), win.get("export_note")) if n]
     elif win:
-        out.append(
-            '<div class="ok"><b>Winner: '
-            f"{_e(win['label'])}</b> on unseen {_e(w['split'])}: accuracy "
-            f"{pct(win['accuracy'] if win['accuracy'] is not None else math.nan, win.get('accuracy_std'))} %, "
-            f"early release {pct(win['early_release_rate'] if win['early_release_rate'] is not None else math.nan, digits=2)} % "
-            f"(cap {pct(w['cap'], digits=2)} %). Run to export: <code>{_e(win['run_dir'])}</code>"
-            f" (split hash <code>{_e(str(win['split_hash'])[:12])}</code>).</div>"
-        )
-        if win.get("export_note"):
-            out.append(f'<p class="warn">{_e(win["export_note"])}</p>')
-    else:
-        out.append(f'<div class="bad"><b>No winner.</b> {_e(w.get("reason"))}</div>')
-    if w.get("candidates"):
-        body = [
-            [
-                c["label"],
-                pct(c["accuracy"] if c["accuracy"] is not None else math.nan),
-                pct(
-                    c["early_release_rate"] if c["early_release_rate"] is not None else math.nan,
-                    digits=2,
-                ),
-                "yes" if c["qualifies"] else "no",
-                c["why"],
-            ]
-            for c in w["candidates"]
+        out |= {
+            "kind": "frames",
+            "accuracy_pct": pct(_nan(win["accuracy"]), win.get("accuracy_std")),
+            "early_pct": pct(_nan(win["early_release_rate"]), digits=2),
+        }
+        out["notes"] = [win["export_note"]] if win.get("export_note") else []
+    out["candidates"] = [
+        [
+            c["label"],
+            pct(_nan(c["accuracy"])),
+            pct(_nan(c["early_release_rate"]), digits=2),
+            "yes" if c["qualifies"] else "no",
+            c["why"],
         ]
-        heads = (
-            ["candidate", "handover success %", "handovers early %"]
-            if w.get("rule_name") == "events"
-            else ["candidate", "accuracy %", "early release %"]
-        )
-        out.append(_table([*heads, "qualifies", "why"], body))
-    out.append(f'<p class="note">Written to <a href="{_e(winner_file)}">{_e(winner_file)}</a>.</p>')
-    return "\n".join(out)
-
-
-def _figure(png: str | None, alt: str, missing: str) -> str:
-    if png:
-        return f'<p><img src="{_e(png)}" alt="{_e(alt)}"></p>'
-    return f'<p class="warn">{_e(missing)}</p>'
-
-
-def _heights(p: Page) -> str:
-    from gripnet.safety import RISK_VIEW_NOTE, SOURCE
-
-    out = [
-        "<p>The strict height limit <code>h_max = E / (m g)</code> for each object of the dataset, "
-        f"with <code>E</code> the permissible energy of {_e(p.height_regions)} ({_e(SOURCE)}). "
-        "No classifier accuracy or early-release rate justifies holding an object higher: an "
-        "early release drops it from wherever it is.</p>"
+        for c in w.get("candidates") or ()
     ]
-    for prob in p.height_problems:
-        out.append(f'<p class="warn">{_e(prob)}</p>')
-    if p.heights:
-        body = [
-            [h.object, f"{h.mass_kg:g}", h.region, f"{h.energy_j:.4f}", h.height_text]
-            for h in p.heights
-        ]
-        out.append(_table(["object", "mass (kg)", "region", "E (J)", "h_max (m)"], body, left=1))
-        for w in sorted({h.warning for h in p.heights if h.warning}):
-            out.append(f'<p class="bad"><b>WARNING:</b> {_e(w)}</p>')
-        out.append(f'<p class="note">{_e(RISK_VIEW_NOTE)}.</p>')
-    return "\n".join(out)
+    heads = (
+        ["candidate", "handover success %", "handovers early %"]
+        if w.get("rule_name") == "events"
+        else ["candidate", "accuracy %", "early release %"]
+    )
+    out["candidate_header"] = [*heads, "qualifies", "why"]
+    return out
 
 
-def _runs(p: Page) -> str:
-    body = [
+def _runs(p: Page) -> list[list[str]]:
+    return [
         [
             r.rel,
             r.label,
@@ -222,107 +178,49 @@ def _runs(p: Page) -> str:
         ]
         for r in p.runs
     ]
-    out = [
-        _table(
-            [
-                "run folder",
-                "model",
-                "split",
-                "folds",
-                "split hash",
-                "dataset hash",
-                "skipped groups",
-                "synthetic",
-            ],
-            body,
-            left=3,
-        )
-    ]
-    if p.missing:
-        out.append(
-            f'<div class="bad"><b>{len(p.missing)} run(s) without results</b> (not in any table):<ul>'
-        )
-        for m in p.missing:
-            tail = f"<pre>{_e(chr(10).join(m.log_tail))}</pre>" if m.log_tail else ""
-            out.append(f"<li><code>{_e(m.dir)}</code>: {_e(m.reason)}{tail}</li>")
-        out.append("</ul></div>")
-    return "\n".join(out)
+
+
+_CURVE_TITLES = {
+    "guess_ratio": "Guess-ratio experiment (Fig. 15 style)",
+    "demo_length": "Demonstration length",
+}
 
 
 def render(p: Page) -> str:
-    """The page as one HTML string."""
-    parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>gripnet report: {_e(p.sweep_dir)}</title><style>{_CSS}</style></head><body>",
-    ]
-    if p.synthetic:
-        parts.append(f'<div class="banner">{_e(SYNTHETIC_BANNER)}</div>')
-    parts += [
-        "<h1>gripnet sweep report</h1>",
-        f'<p class="note">Sweep <code>{_e(p.sweep_dir)}</code>: {len(p.runs)} run(s), '
-        f"{len(p.missing)} without results; generated {_e(p.generated)} by gripnet {_e(p.version)}. "
-        "Every run of one split kind read the same split (checked: one split hash per kind).</p>",
-    ]
-    for w in p.warnings:
-        parts.append(f'<p class="warn">{_e(w)}</p>')
-    if p.missing:
-        parts.append(
-            f'<p class="bad">{len(p.missing)} run folder(s) have no results; see '
-            '<a href="#runs">Runs</a>.</p>'
-        )
-    parts += ["<h2>Winner</h2>", _winner(p.winner, p.winner_file)]
-    parts += [
-        "<h2>Comparison: model x split</h2>",
-        _comparison(p.rows),
-        '<p class="note">handovers = test recordings replayed whole through the release policy '
-        "at the capped threshold, pooled over folds; ev early / success / late / norel = their "
-        "per-handover outcomes (the safety gate); ub95 = one-sided upper 95 % Clopper-Pearson "
-        "bound of the early rate; worst fold = the fold with the highest early rate. Frame "
-        "columns: mean ± std over folds. early = hold frames classified release (the "
-        "dangerous error); norel = release frames classified hold. capped = each fold's threshold "
-        "chosen on calibration replays of its training side (never its test recordings) so that "
-        "their pooled early-release rate stays within the cap; it is the deployed operating "
-        "point, and the release timing (rel-cmd = predicted "
-        "minus commanded release, over the test recordings that released; unsafe early = released "
-        "before the receiver's grip was established) replays it through the release policy. "
-        f'All columns: <a href="{_e(p.csv_name)}">{_e(p.csv_name)}</a>.</p>',
-        _figure(p.accuracy_png, "accuracy by model and split", "no accuracy figure"),
-    ]
-    if p.known_unseen is not None:
-        parts += ["<h2>Known vs unseen settings</h2>", _small_table(p.known_unseen)]
-    parts.append("<h2>Per-user accuracy (Table 4 style)</h2>")
-    for label, t05, tcap in p.user_tables:
-        parts += [f"<h3>{_e(label)}</h3>", _small_table(t05), _small_table(tcap)]
-    parts.append("<h2>Release timing per user (Table 5 style)</h2>")
-    if not p.timing_tables:
-        parts.append('<p class="warn">No run has release-timing rows (release_timing.json).</p>')
-    for _label, tcap, t05 in p.timing_tables:
-        parts.append(_small_table(tcap, timing_row_kinds()))
-        if t05 is not None:
-            parts.append(
-                "<details><summary>same at the 0.5 threshold</summary>"
-                + _small_table(t05, timing_row_kinds())
-                + "</details>"
-            )
-    parts += [
-        "<h2>Probability traces</h2>",
-        f"<p>{_e(p.traces_caption)}</p>",
-        _figure(p.traces_png, "probability traces", "no probability traces could be drawn"),
-        *(f'<p class="warn">{_e(n)}</p>' for n in p.traces_notes),
-    ]
-    titles = {
-        "guess_ratio": "Guess-ratio experiment (Fig. 15 style)",
-        "demo_length": "Demonstration length",
-    }
-    for kind, title in titles.items():
+    """The page as one HTML string (``templates/report.html.j2``, autoescaped)."""
+    from gripnet.safety import RISK_VIEW_NOTE, SOURCE
+
+    curves = []
+    for kind, title in _CURVE_TITLES.items():
         png, text = p.curves.get(kind, (None, f"No {kind} experiment in the sweep."))
-        parts += [f"<h2>{_e(title)}</h2>", f"<p>{_e(text)}</p>"]
-        if png:
-            parts.append(_figure(png, title, ""))
-    parts += ["<h2>Falling-object height limit</h2>", _heights(p)]
-    parts += ['<h2 id="runs">Runs</h2>', _runs(p), "</body></html>"]
-    return "\n".join(parts) + "\n"
+        curves.append({"title": title, "text": text, "png": png})
+    return render_template(
+        "gripnet.report",
+        "report.html.j2",
+        p=p,
+        css=_CSS,
+        synthetic_banner=SYNTHETIC_BANNER,
+        winner=_winner(p.winner),
+        comparison=_comparison(p.rows),
+        known_unseen=None if p.known_unseen is None else _small_table(p.known_unseen),
+        user_tables=[(label, _small_table(a), _small_table(b)) for label, a, b in p.user_tables],
+        timing_tables=[
+            (
+                _small_table(tcap, timing_row_kinds()),
+                None if t05 is None else _small_table(t05, timing_row_kinds()),
+            )
+            for _label, tcap, t05 in p.timing_tables
+        ],
+        curves=curves,
+        height_source=SOURCE,
+        heights=[
+            [h.object, f"{h.mass_kg:g}", h.region, f"{h.energy_j:.4f}", h.height_text]
+            for h in p.heights
+        ],
+        height_warnings=sorted({h.warning for h in p.heights if h.warning}),
+        risk_note=RISK_VIEW_NOTE,
+        runs=_runs(p),
+    )
 
 
 def write_html(p: Page, path: str | os.PathLike[str]) -> Path:

@@ -10,8 +10,8 @@ labels and command; and what to record next.
 from __future__ import annotations
 
 import datetime as _dt
-import html
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ import numpy as np
 
 from gripnet.atomic import write_text_atomic
 from gripnet.data.index import DatasetIndex
+from gripnet.templates import render_template
 from gripnet.workers.registry import Worker
 from gripnet.workers.train import last_summary, readiness
 
@@ -117,99 +118,79 @@ def write_report(worker: Worker) -> Path:
         profile, out / "waiting_time.png", title=f"{worker.name}: waiting time after first contact"
     )
     traces = _traces(worker, index, out)
-    synthetic = any(p.true_command_s is not None for p in profile)
-    e = html.escape
-    parts = [
-        "<!doctype html><html><head><meta charset='utf-8'>",
-        f"<title>gripnet worker {e(worker.name)}</title>",
-        "<style>body{font-family:system-ui,sans-serif;max-width:1000px;margin:1.5em auto;padding:0 1em;"
-        "line-height:1.45;color:#222}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
-        "padding:.2em .6em;text-align:left}.bad{background:#fdecea;padding:.5em}.ok{background:#e8f5e9;"
-        "padding:.5em}.note{color:#555;font-size:.9em}img{max-width:100%}</style></head><body>",
-        f"<h1>Worker {e(worker.name)}</h1>",
-        f"<p class='note'>{len(index)} demonstration(s); report written "
-        f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC.</p>",
-    ]
-    if synthetic:
-        parts.append(
-            "<p class='bad'><b>Synthetic demonstrations</b>: these numbers check the software, not a real worker.</p>"
-        )
-    parts.append("<h2>The model the robot uses</h2>")
-    if summary is None:
-        parts.append(
-            "<p class='bad'>No model yet. Run <code>gripnet worker train "
-            f"{e(worker.name)}</code> once the demonstrations below are enough.</p>"
-        )
-    else:
-        thr = float(summary["threshold"])
-        sure = (
-            "never (no safe setting was found)" if thr > 1 else f"at least {100 * thr:.0f} % sure"
-        )
-        parts.append(
-            f"<p>Version <b>{e(summary['version'])}</b>, a <b>{e(summary['model'])}</b> model. The robot "
-            f"lets go when the model is {sure} that the grip is firm, two checks in a row "
-            "(checks every 0.25 s).</p>"
-        )
-        cls = "ok" if summary["qualified"] else "bad"
-        parts.append(f"<p class='{cls}'>Why this model: {e(summary['why'])}.</p>")
-        rows = []
-        for key, run in summary["runs"].items():
-            model, split = key.split("/")
-            if model == summary["model"]:
-                rows += _fold_rows(Path(run), split)
-        if rows:
-            parts.append(
-                "<h3>On grip locations and gestures it had not seen</h3><p>Each row is a test on "
-                "demonstrations the model did not learn from. <i>Right</i>: share of moments it judged "
-                "correctly. <i>Too early</i>: share of moments while the worker was still holding "
-                "loosely in which it would have let go.</p><table><tr><th>held out</th><th>right</th>"
-                "<th>too early</th><th>moments</th></tr>"
-            )
-            for r in rows:
-                flag = (
-                    " style='background:#fdecea'"
-                    if (r["accuracy"] or 0) < WEAK_ACCURACY
-                    or (r["early_release"] or 0) > summary["cap"]
-                    else ""
-                )
-                parts.append(
-                    f"<tr{flag}><td>{e(r['what'])}</td><td>{_pct(r['accuracy'])}</td>"
-                    f"<td>{_pct(r['early_release'])}</td><td>{r['n_test']}</td></tr>"
-                )
-            parts.append("</table>")
-    parts.append("<h2>Waiting time</h2>")
-    if waits.size:
-        rec = float(np.percentile(waits, MIN_WAIT_PERCENTILE))
-        parts.append(
-            f"<p>After first touching the object, {e(worker.name)} waited {np.median(waits):.2f} s "
-            f"(median of {waits.size}) before saying the command. Recommended minimum wait for the "
-            f"controller: <b>{rec:.2f} s</b> (<code>gripnet control --min-wait {rec:.2f}</code>): "
-            "the robot will not let go sooner after first contact, whatever the model says.</p>"
-        )
-    else:
-        parts.append(
-            "<p class='bad'>No demonstration with both a first contact and a command yet.</p>"
-        )
-    parts.append("<img src='waiting_time.png' alt='waiting time'>")
-    parts.append("<h2>What to record next</h2>")
-    advice = list(ready.advice)
-    if summary is not None:
-        for key, run in summary["runs"].items():
-            model, split = key.split("/")
-            if model != summary["model"]:
-                continue
-            for r in _fold_rows(Path(run), split):
-                if (r["accuracy"] or 0) < WEAK_ACCURACY or (r["early_release"] or 0) > summary[
-                    "cap"
-                ]:
-                    advice.append(
-                        f"another demonstration with {r['what']}: the model is weak there ({_pct(r['accuracy'])} right, {_pct(r['early_release'])} too early)"
-                    )
-    parts.append(
-        "<ul>" + "".join(f"<li>{e(a)}</li>" for a in advice) + "</ul>"
-        if advice
-        else "<p class='ok'>Nothing missing: every object and setting has several grip locations.</p>"
+    page = render(
+        name=worker.name,
+        n_demonstrations=len(index),
+        written=f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M}",
+        synthetic=any(p.true_command_s is not None for p in profile),
+        model=_model_view(summary),
+        wait=_wait_view(waits),
+        waiting_png="waiting_time.png",
+        advice=_advice(ready.advice, summary),
+        traces_png=traces,
     )
-    parts.append("<h2>Demonstrations</h2><img src='" + traces + "' alt='pressure traces'>")
-    parts.append("</body></html>")
-    return write_text_atomic(out / REPORT_FILE, "\n".join(parts))
+    return write_text_atomic(out / REPORT_FILE, page)
+
+
+def _weak(row: dict[str, Any], cap: float) -> bool:
+    return bool((row["accuracy"] or 0) < WEAK_ACCURACY or (row["early_release"] or 0) > cap)
+
+
+def _chosen_rows(summary: dict[str, Any]) -> list[dict[str, Any]]:
+    """The fold rows of the chosen model's validation runs."""
+    rows = []
+    for key, run in summary["runs"].items():
+        model, split = key.split("/")
+        if model == summary["model"]:
+            rows += _fold_rows(Path(run), split)
+    return rows
+
+
+def _model_view(summary: dict[str, Any] | None) -> dict[str, Any] | None:
+    if summary is None:
+        return None
+    thr = float(summary["threshold"])
+    return {
+        "version": summary["version"],
+        "name": summary["model"],
+        "sure": "never (no safe setting was found)"
+        if thr > 1
+        else f"at least {100 * thr:.0f} % sure",
+        "qualified": bool(summary["qualified"]),
+        "why": summary["why"],
+        "rows": [
+            {
+                "what": r["what"],
+                "right": _pct(r["accuracy"]),
+                "too_early": _pct(r["early_release"]),
+                "n_test": r["n_test"],
+                "weak": _weak(r, summary["cap"]),
+            }
+            for r in _chosen_rows(summary)
+        ],
+    }
+
+
+def _wait_view(waits: np.ndarray) -> dict[str, Any] | None:
+    if not waits.size:
+        return None
+    rec = float(np.percentile(waits, MIN_WAIT_PERCENTILE))
+    return {"median": f"{np.median(waits):.2f}", "n": int(waits.size), "recommended": f"{rec:.2f}"}
+
+
+def _advice(advice: Sequence[str], summary: dict[str, Any] | None) -> list[str]:
+    """What to record next: the readiness advice, then each place the chosen model is weak."""
+    out = list(advice)
+    if summary is not None:
+        for r in _chosen_rows(summary):
+            if _weak(r, summary["cap"]):
+                out.append(
+                    f"another demonstration with {r['what']}: the model is weak there "
+                    f"({_pct(r['accuracy'])} right, {_pct(r['early_release'])} too early)"
+                )
+    return out
+
+
+def render(**view: Any) -> str:
+    """The page (``templates/report.html.j2``, autoescaped) from :func:`write_report`'s view."""
+    return render_template("gripnet.workers", "report.html.j2", **view)
