@@ -8,7 +8,7 @@ stderr (where they draw) is a terminal.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sized
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -30,7 +30,7 @@ def progress_bar(desc: str, unit: str = "rec") -> Callable[[Iterable[T]], Iterab
     def wrap(it: Iterable[T]) -> Iterable[T]:
         from tqdm.auto import tqdm
 
-        total = len(it) if hasattr(it, "__len__") else None
+        total = len(it) if isinstance(it, Sized) else None
         return tqdm(it, desc=desc, unit=unit, total=total, dynamic_ncols=True)
 
     return wrap

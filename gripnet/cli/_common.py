@@ -6,23 +6,19 @@ import argparse
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
+from gripnet.progress import progress_bar
+
 T = TypeVar("T")
 
 
 def progress_factory(
     args: argparse.Namespace, desc: str, unit: str = "rec"
 ) -> Callable[[Iterable[T]], Iterable[T]]:
-    """A function wrapping an iterable in a tqdm bar (on stderr), or passing it through with --quiet."""
+    """A function wrapping an iterable in a tqdm bar on a terminal's stderr, or passing it
+    through (with --quiet, or when stderr is a file or pipe)."""
     if getattr(args, "quiet", False):
         return lambda it: it
-
-    def wrap(it: Iterable[T]) -> Iterable[T]:
-        from tqdm.auto import tqdm
-
-        total = len(it) if hasattr(it, "__len__") else None  # type: ignore[arg-type]
-        return tqdm(it, desc=desc, unit=unit, total=total, dynamic_ncols=True)
-
-    return wrap
+    return progress_bar(desc, unit)
 
 
 class ExtendAction(argparse.Action):

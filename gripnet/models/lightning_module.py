@@ -28,6 +28,7 @@ from torch import Tensor, nn
 from torchmetrics.classification import BinaryAccuracy
 
 from gripnet.models.nets import predict_torch, split_batch
+from gripnet.progress import on_terminal
 
 __all__ = ["GripLightningModule", "fit_torch", "predict_torch"]
 
@@ -213,7 +214,8 @@ def fit_torch(
             deterministic=deterministic,
             logger=logger,
             callbacks=callbacks,
-            enable_progress_bar=enable_progress_bar,
+            # a bar redrawn into a log file is thousands of lines of noise
+            enable_progress_bar=enable_progress_bar and on_terminal(),
             enable_checkpointing=True,
             gradient_clip_val=gradient_clip_val,
             default_root_dir=root,

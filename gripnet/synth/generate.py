@@ -22,6 +22,7 @@ from gripnet.atomic import write_json_atomic
 from gripnet.catalog import OBJECTS, PAPER_SVM_ACCURACY_PCT
 from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder
 from gripnet.errors import DatasetError
+from gripnet.progress import progress_bar
 from gripnet.recording import META_FILE, Recording
 from gripnet.sensors import SensorLayout, tekscan_4256e_52x46
 from gripnet.synth.handover import Glove, HandoverSpec, SensorModel, synth_recording
@@ -181,14 +182,7 @@ def _wrap_progress(progress: Progress, desc: str) -> Callable[[Iterable[T]], Ite
         return progress  # type: ignore[return-value]
     if not progress:
         return lambda it: it
-
-    def wrap(it: Iterable[T]) -> Iterable[T]:
-        from tqdm.auto import tqdm
-
-        total = len(it) if hasattr(it, "__len__") else None  # type: ignore[arg-type]
-        return tqdm(it, desc=desc, unit="rec", total=total, dynamic_ncols=True)
-
-    return wrap
+    return progress_bar(desc)
 
 
 def generate_dataset(
@@ -208,8 +202,8 @@ def generate_dataset(
     ``out`` must be missing or empty unless ``overwrite`` is set, in which case the previous
     synthetic dataset there is replaced (see :func:`_clear_previous`). ``snr_db`` sets the
     command's signal-to-noise ratio (default ``gripnet.synth.audio.DEFAULT_SNR_DB``); it
-    changes the audio only, never the frames. ``progress`` is True for a tqdm bar, False for
-    none, or a function wrapping the iterable of recordings (the CLI passes its own).
+    changes the audio only, never the frames. ``progress`` is True for a tqdm bar (drawn only
+    when stderr is a terminal), False for none, or a function wrapping the iterable of recordings (the CLI passes its own).
     Every recording is written with :meth:`DatasetFolder.add`; ``synth.json`` records the
     preset, seed, version, users (with their glove sessions), glove and the ``calibration``
     block (:func:`calibration_info`).
