@@ -215,7 +215,7 @@ def test_labels_npy_takes_precedence(tmp_path):
         DatasetIndex.from_folder(ds.root)
 
 
-# -- the Lightning data module (the one test file that imports Lightning) --------------------
+# -- the data module (one fold of a saved split) --------------------------------------------
 
 
 def _dm(root, split, **kw):
@@ -232,12 +232,12 @@ def _rec_ids(dm, part):
 
 def test_datamodule_location_fold(tmp_path):
     root = make_labelled_dataset(tmp_path / "ds").root
-    dm = _dm(root, {"kind": "location", "fold": 3}, window={"k": 3, "stride": 2}, batch_size=8)
+    dm = _dm(root, {"kind": "location", "fold": 3}, window={"k": 3, "stride": 2})
     fold = dm.split.folds[3]
     train, val, test = (_rec_ids(dm, p) for p in ("train", "val", "test"))
     assert test == set(fold.test) and train | val == set(fold.train)
     assert len(val) == 1 and not train & val  # whole recordings are held out for validation
-    x, y, i = next(iter(dm.train_dataloader()))
+    x, y, i = next(iter(DataLoader(dm.datasets["train"], batch_size=8)))
     assert x.shape == (8, 3, 6, 5) and y.dtype == torch.int64 and dm.input_shape == (3, 6, 5)
     info = dm.info()
     assert info["split_hash"] == dm.split.hash and info["dataset_hash"] == dm.index.hash
@@ -248,10 +248,10 @@ def test_datamodule_location_fold(tmp_path):
     other = dm.with_fold(4)
     assert other.index is dm.index and other.fold.index == 4 and other.info()["fold"] == 4
     assert _rec_ids(other, "test") == set(dm.split.folds[4].test)
-    # a second module reads the same saved split and shuffles the same way
-    again = _dm(root, str(dm.split_path), fold=3, window={"k": 3, "stride": 2}, batch_size=8)
+    # a second module reads the same saved split and picks the same samples
+    again = _dm(root, str(dm.split_path), fold=3, window={"k": 3, "stride": 2})
     assert again.split.hash == dm.split.hash
-    torch.testing.assert_close(next(iter(again.train_dataloader()))[0], x)
+    torch.testing.assert_close(next(iter(DataLoader(again.datasets["train"], batch_size=8)))[0], x)
 
 
 def test_datamodule_frame_level_validation(tmp_path):
@@ -267,7 +267,7 @@ def test_datamodule_frame_level_validation(tmp_path):
     with pytest.raises(SplitError, match=r"guard \(2 frames\) is shorter than the window span \(5"):
         _dm(root, {"kind": "known_blocked", "n_folds": 4, "guard_s": 0.1}, window={"k": 5})
     none = _dm(root, {"kind": "known", "n_folds": 4}, val_fraction=0.0)
-    assert none.val_dataloader() == [] and x_shape(none) == (6, 5)
+    assert not len(none.samples["val"]) and x_shape(none) == (6, 5)
 
 
 def x_shape(dm):
@@ -285,7 +285,17 @@ def test_datamodule_bad_inputs(tmp_path):
     with pytest.raises(DatasetError, match="window k must be an integer >= 1, got 0"):
         GripDataModule(root, {"kind": "location"}, window={"k": 0})
     with pytest.raises(DatasetError, match="call setup"):
-        GripDataModule(root, {"kind": "location"}).train_dataloader()
+        GripDataModule(root, {"kind": "location"}).numpy("train")
+
+
+def test_the_data_module_is_no_lightning_module_and_takes_no_loader_settings(tmp_path):
+    from gripnet.data.datamodule import GripDataModule
+
+    root = make_labelled_dataset(tmp_path / "ds", users=("u1",), objects=("hammer_10oz",)).root
+    # training builds its own loaders (gripnet.data.bank): settings here would do nothing
+    with pytest.raises(TypeError, match="batch_size"):
+        GripDataModule(root, {"kind": "location"}, batch_size=8)
+    assert not hasattr(GripDataModule, "train_dataloader")
 
 
 def test_datamodule_makes_its_data_through_the_library_not_the_cli(tmp_path, monkeypatch):

@@ -8,8 +8,6 @@ window:                  # causal window of the last k frames, stride frames apa
   k: 1
   stride: 1
 time_subsample: 1        # keep every n-th frame as a sample (frames at 100 Hz are highly correlated)
-batch_size: 256
-num_workers: 0
 val_fraction: 0.2        # of the training side of the fold: whole recordings where possible
 seed: ${seed}            # validation choice and shuffling
 backend: pread           # frame access: pread (flat memory), memmap, memory (loads everything)

@@ -1,4 +1,4 @@
-"""The Lightning data module: one fold of one saved split of one dataset.
+"""The data module: one fold of one saved split of one dataset.
 
 Hydra instantiates it from ``conf/data/*.yaml`` and the chosen ``conf/split/*.yaml``::
 
@@ -13,7 +13,9 @@ Validation is carved out of the training side of the fold, never out of its test
 * otherwise (``known``, or a single training recording) a seeded ``val_fraction`` of the
   training frames.
 
-This is the only module of :mod:`gripnet.data` that imports Lightning (a slow import).
+It is no Lightning ``LightningDataModule``: training builds its loaders from the fold's
+samples (:func:`gripnet.data.bank.bank_loader`), so this class only prepares the data and says
+which samples each part of the fold holds.
 """
 
 from __future__ import annotations
@@ -27,9 +29,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from lightning.pytorch import LightningDataModule
-from torch.utils.data import DataLoader
 
 from gripnet.data.datasets import FrameDataset, Samples, WindowDataset, fold_samples, to_numpy
 from gripnet.data.index import DatasetIndex
@@ -121,7 +120,7 @@ def _label(path: Path) -> None:
     log.info("labelled %d recording(s) in %s", len(report.results), path)
 
 
-class GripDataModule(LightningDataModule):
+class GripDataModule:
     """Train/val/test datasets of one fold of a split of the dataset at ``path``.
 
     ``split`` is a split file (path) or a split config (``kind``, ``seed``, ``n_folds``,
@@ -141,16 +140,11 @@ class GripDataModule(LightningDataModule):
         *,
         window: Mapping[str, int] | int | None = None,
         time_subsample: int = 1,
-        batch_size: int = 256,
-        num_workers: int = 0,
         val_fraction: float = 0.2,
         seed: int = 0,
         backend: str = "pread",
         synth: Mapping[str, Any] | None = None,
-        pin_memory: bool = False,
-        persistent_workers: bool = False,
     ) -> None:
-        super().__init__()
         self.path = Path(str(path))
         self.split_spec: str | dict[str, Any] = (
             _plain(split) if isinstance(split, Mapping) else str(split)
@@ -168,39 +162,17 @@ class GripDataModule(LightningDataModule):
         if not 0.0 <= float(val_fraction) < 1.0:
             raise DatasetError(f"val_fraction must be in [0, 1), got {val_fraction!r}")
         self.time_subsample = time_subsample
-        self.batch_size = int(batch_size)
-        self.num_workers = int(num_workers)
         self.val_fraction = float(val_fraction)
         self.seed = int(seed)
         self.backend = backend
         self.synth = _plain(synth) if synth else None
-        self.pin_memory = bool(pin_memory)
-        self.persistent_workers = bool(persistent_workers) and self.num_workers > 0
-        self.save_hyperparameters(
-            {
-                "path": str(self.path),
-                "split": self.split_spec,
-                "fold": self.fold_key,
-                "window": None
-                if self.window is None
-                else dict(zip(("k", "stride"), self.window, strict=True)),
-                "time_subsample": time_subsample,
-                "batch_size": self.batch_size,
-                "val_fraction": self.val_fraction,
-                "seed": self.seed,
-            }
-        )
         self._kwargs: dict[str, Any] = {
             "window": window if window is None else _plain(window),
             "time_subsample": time_subsample,
-            "batch_size": batch_size,
-            "num_workers": num_workers,
             "val_fraction": val_fraction,
             "seed": seed,
             "backend": backend,
             "synth": self.synth,
-            "pin_memory": pin_memory,
-            "persistent_workers": persistent_workers,
         }
         self._preloaded: tuple[DatasetIndex, Split, Path] | None = None
         self.index: DatasetIndex | None = None
@@ -359,35 +331,3 @@ class GripDataModule(LightningDataModule):
         if part not in self.samples:
             raise DatasetError(f"part must be one of {', '.join(self.samples)}, got {part!r}")
         return to_numpy(self.index, self.samples[part], window=self.window)
-
-    # -- loaders -------------------------------------------------------------------------
-    def _loader(self, part: str, shuffle: bool) -> DataLoader:
-        self._ready()
-        generator = torch.Generator().manual_seed(self.seed) if shuffle else None
-        return DataLoader(
-            self.datasets[part],
-            batch_size=self.batch_size,
-            shuffle=shuffle,
-            generator=generator,
-            num_workers=self.num_workers,
-            pin_memory=self.pin_memory,
-            persistent_workers=self.persistent_workers,
-        )
-
-    def train_dataloader(self) -> DataLoader:
-        self._ready()
-        if not len(self.datasets.get("train", ())):
-            raise DatasetError(f"fold {self.fold_key!r} has no training samples")
-        return self._loader("train", shuffle=True)
-
-    def val_dataloader(self) -> DataLoader | list[Any]:
-        self._ready()
-        if not len(self.datasets.get("val", ())):
-            return []
-        return self._loader("val", shuffle=False)
-
-    def test_dataloader(self) -> DataLoader:
-        return self._loader("test", shuffle=False)
-
-    def predict_dataloader(self) -> DataLoader:
-        return self._loader("test", shuffle=False)
