@@ -326,8 +326,14 @@ def test_a_ctrl_c_during_the_commit_waits_until_folder_and_row_are_both_there(
         return real(self, rows)
 
     monkeypatch.setattr(DatasetFolder, "_write_manifest", signalled)
-    with pytest.raises(KeyboardInterrupt):
-        _import(ds.root, 3, rec_id="c")
+    # Ctrl-C raises KeyboardInterrupt even where this process started with SIGINT ignored (as
+    # a background job does); the held-back signal is delivered to the handler of before.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _import(ds.root, 3, rec_id="c")
+    finally:
+        signal.signal(signal.SIGINT, previous)
     monkeypatch.undo()
     assert [r.id for r in DatasetFolder(ds.root).rows] == ["a", "b", "c"]
     assert (ds.root / "c" / "meta.json").is_file()
