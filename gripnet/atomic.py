@@ -274,8 +274,8 @@ def deferred_signals() -> Iterator[None]:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
-        for s in dict.fromkeys(received):
-            signal.raise_signal(s)
+        for signum in dict.fromkeys(received):
+            signal.raise_signal(signum)
 
 
 class _HeldLock:

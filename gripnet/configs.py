@@ -47,6 +47,7 @@ def initialize_configs() -> Iterator[None]:
 
     GlobalHydra.instance().clear()
     where = config_path()
+    ctx: Any
     try:
         if where.startswith("pkg://"):
             ctx = initialize_config_module(config_module=where[len("pkg://") :], version_base="1.3")

@@ -22,7 +22,7 @@ def _main(cfg: DictConfig) -> float:
         from gripnet.curves import run_curve
 
         res = run_curve(cfg, cfg.paths.output_dir, cfg.task)
-        xs = res.get("ratios", res.get("lengths_s"))
+        xs = res["ratios"] if "ratios" in res else res["lengths_s"]
         for x, acc, er in zip(xs, res["accuracy"], res["early_release_rate"], strict=True):
             shown = (
                 "no model (see note)"

@@ -223,7 +223,7 @@ def _objects_table(regions: list[Any] | None, g: float) -> list[str]:
         mark = "" if r.transient_permitted else "*"
         flagged |= bool(mark)
         lines.append(
-            row(r.name + mark, f"{r.permissible_energy_j:.4f}", [format_height(x) for x in h])
+            row(r.name + mark, f"{r.permissible_energy_j:.4f}", [format_height(x) for x in h])  # type: ignore[union-attr]
         )
     if flagged:
         lines.append("")
@@ -276,7 +276,7 @@ def _plot(
     fig = Figure(figsize=(10.5, 6.0), layout="constrained")
     ax = fig.add_subplot()
     # tab20 holds 10 dark/light pairs: the dark ones first, then the light ones.
-    pairs = matplotlib.colormaps["tab20"].colors
+    pairs = matplotlib.colormaps["tab20"].colors  # type: ignore[attr-defined]  # a ListedColormap
     colours = pairs[0::2] + pairs[1::2]
     markers = "osD^v<>ph*"
     curves = []
@@ -321,7 +321,7 @@ def _plot(
     header = ax.plot([], [], ls="none")[0]
     legend = ax.legend(
         [*curves, header, *handles],
-        [c.get_label() for c in curves] + ["paper's Table 1 objects:", *labels],
+        [str(c.get_label()) for c in curves] + ["paper's Table 1 objects:", *labels],
         loc="upper left",
         bbox_to_anchor=(1.01, 1.0),
         fontsize=8,

@@ -10,6 +10,7 @@ gripnet export-rosbag RECORDING OUT_BAG
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -125,7 +126,7 @@ def _finish(
     audio: Any = None,
     rate: int | None = None,
     labels: Any = None,
-    warnings: list[str] = (),
+    warnings: Sequence[str] = (),
 ) -> int:
     from gripnet.io.importer import import_recording
 

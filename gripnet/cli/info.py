@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from gripnet.cli._common import add_subparser
 
@@ -30,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{ds.root}: {len(rows)} recording(s), {sum(r.n_frames for r in rows)} frames")
     if not rows:
         return 0
-    layouts = Counter()
+    layouts: Counter[Any] = Counter()
     labelled = []
     for r in rows:
         meta = ds.meta(r)

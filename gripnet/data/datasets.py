@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -336,7 +336,7 @@ def to_numpy(
     elif isinstance(window, (int, np.integer)) and not isinstance(window, bool):
         k, stride = _check_positive_int("window k", window), 1
     else:
-        k, stride = window
+        k, stride = cast("tuple[int, int]", window)  # (k, stride); anything else fails here
         k = _check_positive_int("window k", k)
         stride = _check_positive_int("window stride", stride)
     cols = index.layout.sensel_index

@@ -74,9 +74,9 @@ class _FdPool:
         with self._lock:
             if self._pid != os.getpid():
                 # After a fork the descriptors are copies; close ours, open our own.
-                for fd in self._fds.values():
+                for old in self._fds.values():
                     try:
-                        os.close(fd)
+                        os.close(old)
                     except OSError:
                         pass
                 self._fds.clear()
@@ -216,7 +216,7 @@ class FrameSource:
         return out
 
     def _pread_into(self, out: np.ndarray, pos: int) -> None:
-        view = memoryview(out.reshape(-1).view(np.uint8))
+        view = out.reshape(-1).view(np.uint8).data
         fd = _POOL.fd(self.path)
         done = 0
         while done < view.nbytes:

@@ -456,6 +456,7 @@ def make_split(
             folds, skipped, recs = _blocked(index, n_folds, guard)
     else:
         known = (*GROUP_COLUMNS, *index.extra_columns)
+        default_within: tuple[str, ...]
         if kind == GROUP_KIND:
             if not column:
                 raise SplitError(

@@ -259,7 +259,8 @@ class CommandDetectorConfig:
         unknown = sorted(set(d) - names)
         if unknown:
             raise LabelingError(f"command detector: unknown setting(s) {unknown}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        given: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return cls(**given)
 
 
 @dataclass(frozen=True)
@@ -363,13 +364,13 @@ def detect_command(
     ]
     plausible = [c for c in candidates if c.plausible]
     if not plausible:
-        best = (
+        hint = (
             f" (best candidate at {candidates[0].describe()})"
             if candidates
             else " (no voiced sound above the noise floor)"
         )
         raise NoCommandError(
-            f"{prefix}no multi-syllable voiced command found{best}", tuple(candidates)
+            f"{prefix}no multi-syllable voiced command found{hint}", tuple(candidates)
         )
     best = plausible[0]
     rivals = [c for c in plausible[1:] if c.score >= cfg.ambiguity_ratio * best.score]
@@ -521,9 +522,9 @@ def _steady_tones(
     sigma = max(0.1, 1.4826 * float(np.median(np.abs(con - np.median(con)))))
     z = _comb_scores(med, pos, teeth, cfg.contrast_clip_db).max(axis=1) / sigma
     out = np.zeros(n, dtype=bool)
-    for k in np.flatnonzero(z >= cfg.steady_threshold):
-        c = int(centres[k])
-        out[max(0, c - step // 2) : min(n, c + step - step // 2)] = True
+    for j in np.flatnonzero(z >= cfg.steady_threshold):
+        at = int(centres[j])
+        out[max(0, at - step // 2) : min(n, at + step - step // 2)] = True
     return out
 
 

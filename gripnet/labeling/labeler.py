@@ -116,6 +116,7 @@ def label_recording(
         release_s = cfg.rule.release_s(command_s)
     if source == "labels":
         # labels.npy is authoritative: the kept span is wherever it labels, whatever its length
+        assert rec.labels is not None  # the source is "labels" only when there are labels
         kept = np.flatnonzero(rec.labels >= 0)
         start, stop = int(kept[0]), int(kept[-1]) + 1
     else:

@@ -182,7 +182,7 @@ def fit_torch(
     if num_threads is not None:
         torch.set_num_threads(int(num_threads))
     try:
-        if log_dir is None:
+        if tmp is not None:
             logger: TensorBoardLogger | bool = False
             ckpt_dir: str | None = tmp.name
             root = tmp.name

@@ -137,8 +137,9 @@ class SenselEncoder(nn.Module):
 
     def __init__(self, mask: Tensor, embed_dim: int = 32) -> None:
         super().__init__()
-        self.register_buffer("cells", torch.nonzero(mask.flatten()).flatten())
-        self.proj = nn.Linear(int(self.cells.numel()), int(embed_dim), bias=False)
+        cells = torch.nonzero(mask.flatten()).flatten()
+        self.register_buffer("cells", cells)
+        self.proj = nn.Linear(int(cells.numel()), int(embed_dim), bias=False)
         self.norm = nn.BatchNorm1d(int(embed_dim))
         self.embed_dim = int(embed_dim)
 
@@ -216,9 +217,10 @@ class _WindowNet(nn.Module):
         super().__init__()
         self.in_shape = _check_shape(in_shape)
         self.k = _int_tuple(k, "k")[0]
-        self.register_buffer("mask", _mask_tensor(mask, self.in_shape))
+        mask_t = _mask_tensor(mask, self.in_shape)
+        self.register_buffer("mask", mask_t)
         if encoder == "sensel":
-            self.encoder: nn.Module = SenselEncoder(self.mask, embed_dim)
+            self.encoder: nn.Module = SenselEncoder(mask_t, embed_dim)
         elif encoder == "cnn":
             self.encoder = FrameEncoder(
                 self.in_shape,

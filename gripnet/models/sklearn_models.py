@@ -210,6 +210,7 @@ class NormalizedSVC(ClassifierMixin, BaseEstimator):
     def predict_proba(self, X: Any) -> np.ndarray:
         """``[N, n_classes]`` Platt probabilities, columns in ``classes_`` order."""
         Xs = self._scaled(X)
+        assert self.calibrated_ is not None  # available_if: fitted with probability=True
         return self.calibrated_.predict_proba(Xs)
 
 

@@ -203,7 +203,7 @@ def trace_data(run: Run, n: int = 4) -> tuple[list[Trace], list[str]]:
     if timing is None:
         notes.append(f"{run.rel}: no release_timing.json, so no predicted release is drawn")
         preds = run.predictions()
-        picked = [{"recording": rec} for rec in list(preds)[:n]]
+        picked: list[dict[str, Any]] = [{"recording": rec} for rec in list(preds)[:n]]
     else:
         picked = pick_recordings([r for r in timing if r.get("recording")], n)
         preds = run.predictions(r["recording"] for r in picked)
@@ -240,7 +240,9 @@ def trace_data(run: Run, n: int = 4) -> tuple[list[Trace], list[str]]:
                 notes.append(f"{rec}: no events drawn ({exc})")
         else:
             notes.append(f"{run.rel}: the run does not name its dataset; no events drawn")
-        at05 = r.get("at_0.5") if isinstance(r.get("at_0.5"), dict) else {}
+        at05 = r.get("at_0.5")
+        if not isinstance(at05, dict):
+            at05 = {}
         order = np.argsort(np.asarray(d["time_s"]), kind="stable")
         traces.append(
             Trace(

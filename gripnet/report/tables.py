@@ -293,7 +293,7 @@ def _events(run: Run, rows: Sequence[Mapping[str, Any]] | None) -> dict[str, Any
         return {}
     if all(r.get("event") is None for r in rows):
         # Older runs: grade their replays now, with the default per-handover bounds.
-        rows = [r | {"event": _grade_old(r)} for r in rows]
+        rows = [{**r, "event": _grade_old(r)} for r in rows]
     return event_summary(rows, cap=run.cap)
 
 

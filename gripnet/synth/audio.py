@@ -636,7 +636,8 @@ def synth_handover_audio(
     background = x.copy()
 
     utt: Utterance | None = None
-    onset = end = None
+    onset: int | None = None
+    end: int | None = None
     if command_s is not None:
         utt = synth_utterance(rng, word, speaker, fs)
         onset = int(round(command_s * fs))
@@ -651,14 +652,18 @@ def synth_handover_audio(
 
     # Hammer strikes: times first (so the rng stream does not depend on the strike shapes).
     impulse_times: list[int] = []
-    guard = (onset - int(near_gap_s * fs), end + int(0.05 * fs)) if onset is not None else None
+    guard = (
+        (onset - int(near_gap_s * fs), end + int(0.05 * fs))
+        if onset is not None and end is not None
+        else None
+    )
     for _ in range(n_impulses):
         for _try in range(100):
             i = int(rng.integers(0, max(1, n - int(0.05 * fs))))
             if guard is None or not (guard[0] <= i < guard[1]):
                 impulse_times.append(i)
                 break
-    if guard is not None:
+    if onset is not None and end is not None:  # guard is not None
         for _ in range(n_near_impulses):
             if rng.random() < 0.5:
                 i = int(onset - rng.uniform(near_gap_s, 1.0) * fs)
@@ -679,7 +684,7 @@ def synth_handover_audio(
     if power_tool:
         tool_len = int(rng.uniform(1.5, 4.5) * fs)
         allowed = np.ones(max(0, n - tool_len), dtype=bool)
-        if onset is not None and allowed.size:
+        if onset is not None and end is not None and allowed.size:
             lo = max(0, onset - int(1.5 * fs) - tool_len)
             allowed[lo : max(lo, end + int(1.5 * fs))] = False
         choices = np.flatnonzero(allowed[:: fs // 100]) * (fs // 100)

@@ -114,13 +114,9 @@ def add_demonstrations(
             else:
                 from gripnet.io.rosbag import read_rosbag
 
-                movie = read_rosbag(path, topic)
-                layout = (
-                    movie.to_recording({}, units=units).layout
-                    if hasattr(movie, "to_recording")
-                    else None
-                )
-                frames, audio, rate = movie.frames, movie.audio, movie.sample_rate
+                bag = read_rosbag(path, topic)
+                layout = bag.to_recording({}, units=units).layout
+                frames, audio, rate = bag.frames, bag.audio, bag.sample_rate
                 m = build_meta(pairs, source=str(path))
         res = import_recording(
             worker.dataset,
