@@ -11,6 +11,7 @@ gripnet export-rosbag RECORDING OUT_BAG [--storage mcap|sqlite3]
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -164,7 +165,7 @@ def _finish(
     audio: Any = None,
     rate: int | None = None,
     labels: Any = None,
-    warnings: list[str] = (),
+    warnings: Sequence[str] = (),
 ) -> int:
     from gripnet.io.importer import import_recording, mirror
 

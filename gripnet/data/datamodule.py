@@ -1,4 +1,4 @@
-"""The Lightning data module: one fold of one saved split of one dataset.
+"""The data module: one fold of one saved split of one dataset.
 
 Hydra instantiates it from ``conf/data/*.yaml`` and the chosen ``conf/split/*.yaml``::
 
@@ -13,21 +13,22 @@ Validation is carved out of the training side of the fold, never out of its test
 * otherwise (``known``, or a single training recording) a seeded ``val_fraction`` of the
   training frames.
 
-This is the only module of :mod:`gripnet.data` that imports Lightning (a slow import).
+It is no Lightning ``LightningDataModule``: training builds its loaders from the fold's
+samples (:func:`gripnet.data.bank.bank_loader`), so this class only prepares the data and says
+which samples each part of the fold holds.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
+import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from lightning.pytorch import LightningDataModule
-from torch.utils.data import DataLoader
 
 from gripnet.data.datasets import FrameDataset, Samples, WindowDataset, fold_samples, to_numpy
 from gripnet.data.index import DatasetIndex
@@ -41,7 +42,10 @@ from gripnet.data.splits import (
     window_span,
 )
 from gripnet.errors import DatasetError, SplitError
+from gripnet.progress import progress_bar
 from gripnet.recording import LABELS_FILE
+
+log = logging.getLogger(__name__)
 
 
 def _plain(value: Any) -> Any:
@@ -85,7 +89,38 @@ def _lock(path: Path) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-class GripDataModule(LightningDataModule):
+def _synthesise(path: Path, preset: str, seed: int) -> None:
+    """Generate the synthetic dataset ``preset`` into ``path`` (what ``gripnet synth`` does)."""
+    from gripnet.synth.generate import generate_dataset
+
+    start = time.perf_counter()
+    ds = generate_dataset(preset, path, seed, progress=progress_bar(f"synth {preset}"))
+    log.info(
+        "wrote %d synthetic recording(s) of preset %s (seed %d) to %s in %.1f s",
+        len(ds),
+        preset,
+        seed,
+        ds.root,
+        time.perf_counter() - start,
+    )
+
+
+def _label(path: Path) -> None:
+    """Label ``path`` with the default rule (what ``gripnet label`` does); failures raise."""
+    from gripnet.labeling.labeler import label_dataset
+
+    report = label_dataset(path, progress=progress_bar("label"))
+    if not report.ok:
+        shown = "; ".join(msg for _, msg in report.failures[:5])
+        more = len(report.failures) - 5
+        raise DatasetError(
+            f"{path}: {len(report.failures)} recording(s) could not be labelled: {shown}"
+            + (f" (and {more} more)" if more > 0 else "")
+        )
+    log.info("labelled %d recording(s) in %s", len(report.results), path)
+
+
+class GripDataModule:
     """Train/val/test datasets of one fold of a split of the dataset at ``path``.
 
     ``split`` is a split file (path) or a split config (``kind``, ``seed``, ``n_folds``,
@@ -105,16 +140,11 @@ class GripDataModule(LightningDataModule):
         *,
         window: Mapping[str, int] | int | None = None,
         time_subsample: int = 1,
-        batch_size: int = 256,
-        num_workers: int = 0,
         val_fraction: float = 0.2,
         seed: int = 0,
         backend: str = "pread",
         synth: Mapping[str, Any] | None = None,
-        pin_memory: bool = False,
-        persistent_workers: bool = False,
     ) -> None:
-        super().__init__()
         self.path = Path(str(path))
         self.split_spec: str | dict[str, Any] = (
             _plain(split) if isinstance(split, Mapping) else str(split)
@@ -132,39 +162,17 @@ class GripDataModule(LightningDataModule):
         if not 0.0 <= float(val_fraction) < 1.0:
             raise DatasetError(f"val_fraction must be in [0, 1), got {val_fraction!r}")
         self.time_subsample = time_subsample
-        self.batch_size = int(batch_size)
-        self.num_workers = int(num_workers)
         self.val_fraction = float(val_fraction)
         self.seed = int(seed)
         self.backend = backend
         self.synth = _plain(synth) if synth else None
-        self.pin_memory = bool(pin_memory)
-        self.persistent_workers = bool(persistent_workers) and self.num_workers > 0
-        self.save_hyperparameters(
-            {
-                "path": str(self.path),
-                "split": self.split_spec,
-                "fold": self.fold_key,
-                "window": None
-                if self.window is None
-                else dict(zip(("k", "stride"), self.window, strict=True)),
-                "time_subsample": time_subsample,
-                "batch_size": self.batch_size,
-                "val_fraction": self.val_fraction,
-                "seed": self.seed,
-            }
-        )
         self._kwargs: dict[str, Any] = {
             "window": window if window is None else _plain(window),
             "time_subsample": time_subsample,
-            "batch_size": batch_size,
-            "num_workers": num_workers,
             "val_fraction": val_fraction,
             "seed": seed,
             "backend": backend,
             "synth": self.synth,
-            "pin_memory": pin_memory,
-            "persistent_workers": persistent_workers,
         }
         self._preloaded: tuple[DatasetIndex, Split, Path] | None = None
         self.index: DatasetIndex | None = None
@@ -183,23 +191,13 @@ class GripDataModule(LightningDataModule):
     def _ensure_dataset(self) -> None:
         if (self.path / MANIFEST_FILE).is_file() or not self.synth:
             return
-        from gripnet.cli import main as cli
-
         with _lock(self.path):
             if not (self.path / MANIFEST_FILE).is_file():
-                preset = str(self.synth.get("preset", "tiny"))
-                seed = int(self.synth.get("seed", 0))
-                rc = cli(
-                    ["synth", "--preset", preset, "--out", str(self.path), "--seed", str(seed)]
+                _synthesise(
+                    self.path, str(self.synth.get("preset", "tiny")), int(self.synth.get("seed", 0))
                 )
-                if rc:
-                    raise DatasetError(
-                        f"{self.path}: `gripnet synth --preset {preset}` failed (exit {rc})"
-                    )
             if self._unlabelled():
-                rc = cli(["label", str(self.path)])
-                if rc:
-                    raise DatasetError(f"{self.path}: `gripnet label` failed (exit {rc})")
+                _label(self.path)
 
     def _unlabelled(self) -> bool:
         ds = DatasetFolder(self.path)
@@ -333,35 +331,3 @@ class GripDataModule(LightningDataModule):
         if part not in self.samples:
             raise DatasetError(f"part must be one of {', '.join(self.samples)}, got {part!r}")
         return to_numpy(self.index, self.samples[part], window=self.window)
-
-    # -- loaders -------------------------------------------------------------------------
-    def _loader(self, part: str, shuffle: bool) -> DataLoader:
-        self._ready()
-        generator = torch.Generator().manual_seed(self.seed) if shuffle else None
-        return DataLoader(
-            self.datasets[part],
-            batch_size=self.batch_size,
-            shuffle=shuffle,
-            generator=generator,
-            num_workers=self.num_workers,
-            pin_memory=self.pin_memory,
-            persistent_workers=self.persistent_workers,
-        )
-
-    def train_dataloader(self) -> DataLoader:
-        self._ready()
-        if not len(self.datasets.get("train", ())):
-            raise DatasetError(f"fold {self.fold_key!r} has no training samples")
-        return self._loader("train", shuffle=True)
-
-    def val_dataloader(self) -> DataLoader | list[Any]:
-        self._ready()
-        if not len(self.datasets.get("val", ())):
-            return []
-        return self._loader("val", shuffle=False)
-
-    def test_dataloader(self) -> DataLoader:
-        return self._loader("test", shuffle=False)
-
-    def predict_dataloader(self) -> DataLoader:
-        return self._loader("test", shuffle=False)

@@ -28,6 +28,7 @@ from torch import Tensor, nn
 from torchmetrics.classification import BinaryAccuracy
 
 from gripnet.models.nets import predict_torch, split_batch
+from gripnet.progress import on_terminal
 
 __all__ = ["GripLightningModule", "fit_torch", "predict_torch"]
 
@@ -181,7 +182,7 @@ def fit_torch(
     if num_threads is not None:
         torch.set_num_threads(int(num_threads))
     try:
-        if log_dir is None:
+        if tmp is not None:
             logger: TensorBoardLogger | bool = False
             ckpt_dir: str | None = tmp.name
             root = tmp.name
@@ -213,7 +214,8 @@ def fit_torch(
             deterministic=deterministic,
             logger=logger,
             callbacks=callbacks,
-            enable_progress_bar=enable_progress_bar,
+            # a bar redrawn into a log file is thousands of lines of noise
+            enable_progress_bar=enable_progress_bar and on_terminal(),
             enable_checkpointing=True,
             gradient_clip_val=gradient_clip_val,
             default_root_dir=root,
