@@ -167,7 +167,7 @@ def calibrate_threshold(
     if config.k_candidates is None:
         thr, replays = _capped(traces, policy, timing, cap, config.min_threshold)
         return Calibration(thr, method, replays, note=note)
-    candidates = []
+    candidates: list[dict[str, Any]] = []
     for k in config.k_candidates:
         pk = replace(policy, k_consecutive=k)
         thr, replays = _capped(traces, pk, timing, cap, config.min_threshold)
@@ -232,12 +232,14 @@ def _capped(
         replays.append(
             {"recording": tr.recording, "inner_fold": tr.inner_fold, "early_threshold": _finite(e)}
         )
-    values = [-math.inf if r["early_threshold"] is None else r["early_threshold"] for r in replays]
+    values = [
+        -math.inf if r["early_threshold"] is None else float(r["early_threshold"]) for r in replays
+    ]
     return float(threshold_for_cap(values, cap, floor=floor)), replays
 
 
 def _outcome(tr: _Trace, policy: PolicyConfig, timing: TimingConfig) -> str:
-    return replay_release(
+    event = replay_release(
         tr.times_s,
         tr.p_release,
         release_s=tr.handover.ready_s,
@@ -245,6 +247,8 @@ def _outcome(tr: _Trace, policy: PolicyConfig, timing: TimingConfig) -> str:
         policy=policy,
         timing=timing,
     ).event
+    assert event is not None  # replay_release always grades the handover
+    return event
 
 
 def make_refit(

@@ -89,10 +89,10 @@ class ManifestRow:
     @property
     def setting(self) -> str:
         """The Table 2 gesture setting this recording was made in (``unknown`` if a part is)."""
-        parts = (self.orientation, self.hand_relation, self.gesture)
-        if None in parts:
+        o, h, g = self.orientation, self.hand_relation, self.gesture
+        if o is None or h is None or g is None:
             return UNKNOWN
-        return GripSetting(*parts).name
+        return GripSetting(o, h, g).name
 
     @classmethod
     def from_meta(cls, rec_id: str, meta: dict[str, Any], path: str) -> ManifestRow:
