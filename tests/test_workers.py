@@ -247,8 +247,10 @@ def test_worker_page_escapes_every_user_text():
         waiting_png="waiting_time.png",
         advice=[evil],
         traces_png="demonstrations.png",
+        card=evil,
     )
     assert "<img src=x" not in text and "&lt;img src=x onerror=alert(1)&gt; &amp; co" in text
-    assert text.count("&amp; co") == 8  # title, heading, version, model, why, row, wait, advice
+    # title, heading, version, model, why, the card's link and text, row, wait, advice
+    assert text.count("&amp; co") == 10
     assert "<tr style='background:#fdecea'>" in text and "<p class='bad'>Why this model" in text
     assert "gripnet control --min-wait 0.90" in text and "Synthetic" not in text
