@@ -8,6 +8,7 @@ defaults:
   - logger: tensorboard
   - _self_
   - experiment: null     # experiment=compare | paper_table4 | guess_ratio | demo_length
+  - hparams_search: null # hparams_search=svm | random_forest | hgb | mlp | ... (Optuna, pip install "gripnet[search]")
 
 seed: 0
 task: evaluate           # evaluate (fit + evaluate every fold) | guess_ratio | demo_length
@@ -31,6 +32,9 @@ eval:
     grip_established_s: 0.0 # release before contact + this is "unsafe early"
     early_tolerance_s: 0.1  # per handover: "early" = released before release - this
     late_bound_s: 1.5       # per handover: "late" = released after release + this
+
+search:                     # the objective an evaluate run returns to a sweeper that optimises (gripnet.search)
+  accuracy: capped          # capped: frame accuracy at the capped threshold, the operating point the gate judges | at_0.5
 
 curves:                     # settings of task=guess_ratio and task=demo_length
   ratios: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]  # fraction of training labels hidden

@@ -2,16 +2,21 @@
 
 Thin by design: it composes the configuration and hands it to
 :func:`gripnet.experiment.run_experiment`, which writes ``metrics.json``, the per-frame
-predictions and TensorBoard logs into the run folder.
+predictions and TensorBoard logs into the run folder. An evaluate run returns its search
+objective (:func:`gripnet.search.search_objective`: accuracy when the run passes the safety
+gate, below -1 when it does not) for sweepers that optimise.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
+
+log = logging.getLogger(__name__)
 
 CONFIG_DIR = os.environ.get(
     "GRIPNET_CONFIG_DIR", str(Path(__file__).resolve().parent.parent / "conf")
@@ -38,7 +43,13 @@ def _main(cfg: DictConfig) -> float:
             f"unknown task {cfg.task!r}; expected evaluate, guess_ratio or demo_length"
         )
     from gripnet.experiment import run_experiment
+    from gripnet.search import ACCURACIES, search_objective
 
+    accuracy = str(cfg.get("search", {}).get("accuracy", "capped"))
+    if accuracy not in ACCURACIES:  # before the run, not after it
+        raise ValueError(
+            f"search.accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}"
+        )
     metrics = run_experiment(cfg, cfg.paths.output_dir)
     agg = metrics["aggregate"]
     print(
@@ -47,7 +58,10 @@ def _main(cfg: DictConfig) -> float:
         f"early release {agg['early_release_rate']:.4f}, no release {agg['no_release_rate']:.4f} "
         f"-> {cfg.paths.output_dir}"
     )
-    return float(agg["accuracy"])  # for sweepers that optimise
+    # What a sweeper that optimises (hparams_search=...) maximises: accuracy under the gate.
+    score = search_objective(metrics, accuracy)
+    log.info("search objective %s", score)
+    return score.value
 
 
 def main() -> None:

@@ -8,6 +8,7 @@ test that needs a dataset; build your own (``tmp_path``) when a test edits the d
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
@@ -155,3 +156,26 @@ def write_run_folder(
     }
     (folder / "metrics.json").write_text(json.dumps(metrics))
     return folder
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``tiny`` synthetic preset, generated and labelled once per session (for slow tests)."""
+    from gripnet.cli import main as cli
+
+    root = tmp_path_factory.mktemp("tiny") / "synthetic_tiny"
+    assert cli(["synth", "--preset", "tiny", "--out", str(root)]) == 0
+    assert cli(["label", str(root)]) == 0
+    return root
+
+
+def require_plugin(module: str, extra: str) -> None:
+    """Skip a test whose optional Hydra plugin is missing, except in CI, which installs it."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is not None:
+        return
+    msg = f"{module} is not installed (pip install 'gripnet[{extra}]'; see README)"
+    if os.environ.get("CI"):
+        pytest.fail(f"CI installs every launcher and sweeper: {msg}")
+    pytest.skip(msg)

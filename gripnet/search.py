@@ -1,0 +1,79 @@
+"""The figure of merit a hyperparameter search maximises: accuracy under the safety gate.
+
+A search trial is one ``gripnet-train`` run (``hparams_search=...``: Optuna's TPE sampler in
+Hydra's sweeper). Early release drops the object on the worker, so a trial is only worth its
+accuracy when the run passes the event-level safety gate -- its test handovers, replayed
+through the release policy at the capped threshold and pooled over the folds, stay within
+``eval.max_early_release`` (:func:`gripnet.evaluation.events.passes_gate`, the one gate
+implementation, under the run's ``eval.gate``). The score of a run:
+
+* passes the gate: its frame accuracy, in [0, 1] (by default at the capped threshold, the
+  operating point the gate judged; ``search.accuracy=at_0.5`` takes the paper's fixed 0.5);
+* fails the gate: ``-1 - (measured - cap)``, in [-2, -1), where ``measured`` is what the gate
+  compared with the cap (the pooled early-release rate, or its upper 95 % bound for
+  ``gate=bound``); always worse than any passing trial, and among failing trials the one
+  closer to the cap scores higher, which steers the sampler towards safe settings instead of
+  leaving it nothing to learn from;
+* nothing graded (no test handover), or a passing run without an accuracy: -2, the worst.
+
+So a search's best trial passes the gate whenever any of its trials does, and a best value
+below 0 says that none did: no trial may be read as a candidate then.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from gripnet.evaluation.events import passes_gate, upper_bound
+
+ACCURACIES = ("capped", "at_0.5")
+#: Every trial that fails the gate scores below this; every passing one at or above 0.
+FAIL_BELOW = -1.0
+#: The score of a trial with nothing that shows the cap is met.
+WORST = -2.0
+
+
+@dataclass(frozen=True)
+class SearchScore:
+    """A run's search objective, whether it passed the gate, and why (in words)."""
+
+    value: float
+    passed: bool
+    reason: str
+
+    def __str__(self) -> str:
+        verdict = "passes the gate" if self.passed else "fails the gate"
+        return f"{self.value:.6f} ({verdict}: {self.reason})"
+
+
+def search_objective(metrics: Mapping[str, Any], accuracy: str = "capped") -> SearchScore:
+    """The search objective of one run's ``metrics.json`` (see the module text)."""
+    if accuracy not in ACCURACIES:
+        raise ValueError(
+            f"search.accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}"
+        )
+    try:
+        agg = metrics["aggregate"]
+        events = agg["events"]
+        cap = float(metrics["max_early_release"])
+    except (KeyError, TypeError) as e:
+        raise ValueError(
+            f"metrics lack {e} (aggregate.events and max_early_release): not a gripnet-train "
+            "evaluate run, or one written before the event-level gate"
+        ) from None
+    gate = str(metrics.get("gate", "rate"))
+    ok, why = passes_gate(events, cap, gate)
+    if ok:
+        acc = agg["capped"]["accuracy"] if accuracy == "capped" else agg["accuracy"]
+        if acc is None or not math.isfinite(float(acc)):
+            return SearchScore(WORST, False, f"{why}, but its {accuracy} accuracy is not a number")
+        return SearchScore(float(acc), True, f"{why}; {accuracy} accuracy {float(acc):.4f}")
+    n = int(events.get("n") or 0)
+    if n == 0:
+        return SearchScore(WORST, False, why)
+    early = int(events["counts"]["early"])
+    measured = early / n if gate == "rate" else upper_bound(early, n)
+    return SearchScore(FAIL_BELOW - min(1.0, max(0.0, measured - cap)), False, why)
