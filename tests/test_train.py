@@ -164,3 +164,30 @@ def test_threshold_frames_can_add_the_users_other_recordings(labelled_index):
     with pytest.raises(ValueError, match="threshold_on must be one of"):
         _threshold_samples(labelled_index, fold, val, OmegaConf.create({"threshold_on": "test"}), 1)
     assert isinstance(wide, Samples)
+
+
+def test_the_compare_sweep_guards_known_blocked_by_its_longest_window():
+    """Every model of experiment=compare shares one known_blocked split only when the guard
+    covers the longest window; a shorter guard made the long-window models refuse the split."""
+    from gripnet.data.splits import window_span
+    from gripnet.models.registry import model_spec
+    from gripnet.synth.generate import make_glove
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose(
+                config_name="train", overrides=["experiment=compare"], return_hydra_config=True
+            )
+            models = str(cfg.hydra.sweeper.params.model).split(",")
+            assert "known_blocked" in str(cfg.hydra.sweeper.params.split)
+            specs = [
+                model_spec(compose(config_name="train", overrides=[f"model={m}"]).model)
+                for m in models
+            ]
+    finally:
+        GlobalHydra.instance().clear()
+    fps = make_glove(0).layout.fps
+    longest = max(window_span(s.k, s.stride) for s in specs)
+    assert longest > 1.0 * fps  # the default guard of 1 s would not do
+    assert cfg.split.guard_s * fps >= longest

@@ -8,6 +8,8 @@ defaults:
 
 data:
   time_subsample: 10        # train on every 10th frame: 100 Hz frames are highly correlated
+split:
+  guard_s: 2.5              # known_blocked: at least the longest window of the sweep (hgb: 201 frames, 2.01 s), so every model shares one split; unused by location and gesture
 eval:
   time_subsample: 5         # test on every 5th frame (release timing always replays all 0.25 s steps)
 
