@@ -897,7 +897,11 @@ def test_the_model_card_is_generated_from_the_manifest_and_the_metrics(exports, 
         "worst_fold": {"fold": 2, "name": "location=1", "n": 20, "early": 1, "early_rate": 0.05},
         "trials_to_certify": 299,
     }
-    metrics2 = dict(metrics, aggregate={"events": events}, synthetic=True)
+    folds = [
+        {"name": "user=u1/object=bolt/setting=vertical_grasp/location=0", "held_out": 0},
+        {"name": "user=u1/object=bolt/setting=vertical_grasp/location=1", "held_out": 1},
+    ]
+    metrics2 = dict(metrics, aggregate={"events": events}, synthetic=True, folds=folds)
     gated = dict(
         m,
         safety_gate=_gate_record(metrics2, 0.01),
@@ -909,6 +913,11 @@ def test_the_model_card_is_generated_from_the_manifest_and_the_metrics(exports, 
     assert "| early | 1 | 2.5 % | 0.1 % - 13.0 % |" in text
     assert "upper 95 % bound 11.46 %" in text and "worst fold: location=1 with 1/20 early" in text
     assert "NOT QUALIFIED" in text and "1/40 handovers early" in text
+    # each fold by what it held out within which group (location 0 is a fold too)
+    assert "2 test fold(s)" in text and (
+        "user=u1/object=bolt/setting=vertical_grasp/location=0; "
+        "user=u1/object=bolt/setting=vertical_grasp/location=1." in text
+    )
     assert "SYNTHETIC" in text and "for real handovers: it was trained on synthetic data" in text
 
 

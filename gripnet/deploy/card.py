@@ -128,7 +128,13 @@ def _training_data(m: Mapping[str, Any]) -> list[Block]:
 def _validation(m: Mapping[str, Any], metrics: Mapping[str, Any]) -> list[Block]:
     split = metrics.get("split") or (m.get("selection") or {}).get("split")
     folds = metrics.get("folds") or []
-    held = [str(f.get("held_out") or f.get("name")) for f in folds if isinstance(f, Mapping)]
+    # The fold's name says what was held out and within which group (a bare held-out value
+    # such as location 0 says neither, and 0 is falsy).
+    held = [
+        str(f.get("name") if f.get("name") is not None else f.get("held_out"))
+        for f in folds
+        if isinstance(f, Mapping)
+    ]
     out: list[Block] = [("h2", "How it was validated")]
     out.append(
         (
@@ -136,7 +142,7 @@ def _validation(m: Mapping[str, Any], metrics: Mapping[str, Any]) -> list[Block]
             f"Split: {split or 'not recorded'} (split file SHA-256 "
             f"{str(m.get('split_hash'))[:16]}...). Each of its {len(folds)} test fold(s) holds "
             f"out {split or 'a group'} values the fold's model never saw in training"
-            + (f": {' | '.join(held)}." if held else "."),
+            + (f": {'; '.join(held)}." if held else "."),
         )
     )
     skipped = metrics.get("skipped_groups") or []
