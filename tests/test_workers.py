@@ -254,3 +254,23 @@ def test_worker_page_escapes_every_user_text():
     assert text.count("&amp; co") == 10
     assert "<tr style='background:#fdecea'>" in text and "<p class='bad'>Why this model" in text
     assert "gripnet control --min-wait 0.90" in text and "Synthetic" not in text
+
+
+def test_readiness_leaves_out_demonstrations_whose_setting_is_unknown():
+    """The location and gesture splits skip recordings of unknown setting, so the checks they
+    allow cannot count them either."""
+    from types import SimpleNamespace
+
+    from gripnet.workers.train import readiness
+
+    def rec(i, obj, setting, loc):
+        cols = {"object": obj, "setting": setting, "location": loc}
+        return SimpleNamespace(id=f"r{i}", column=cols.__getitem__)
+
+    known = [rec(0, "bolt", "vertical_grasp", 0), rec(1, "bolt", "vertical_grasp", 1)]
+    unknown = [rec(2, "bolt", "unknown", 0), rec(3, "bolt", "unknown", 2)]
+    r = readiness(known + unknown)
+    assert r.splits == ("location",)  # one real setting: no gesture check, whatever "unknown" is
+    assert any("2 demonstration(s) recorded as unknown (r2, r3)" in a for a in r.advice)
+    assert not any("unknown setting at another grip location" in a for a in r.advice)
+    assert readiness(unknown).splits == ()

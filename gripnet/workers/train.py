@@ -34,6 +34,7 @@ from gripnet.atomic import write_json_atomic
 from gripnet.data.index import DatasetIndex
 from gripnet.errors import DatasetError
 from gripnet.evaluation.events import not_yet_useful
+from gripnet.recording import UNKNOWN
 from gripnet.workers.registry import Worker, WorkerError
 
 AUTO_CANDIDATES = ("svm", "random_forest", "cnn")
@@ -52,9 +53,21 @@ def readiness(index: DatasetIndex) -> Readiness:
     advice: list[str] = []
     groups: dict[tuple[str, str], set[int]] = defaultdict(set)
     settings = set()
+    unknown = []
     for r in index:
-        groups[(str(r.column("object")), str(r.column("setting")))].add(int(r.column("location")))
-        settings.add(str(r.column("setting")))
+        setting = str(r.column("setting"))
+        if setting == UNKNOWN:
+            # The location and gesture splits leave these out: they count toward neither check.
+            unknown.append(str(r.id))
+            continue
+        groups[(str(r.column("object")), setting)].add(int(r.column("location")))
+        settings.add(setting)
+    if unknown:
+        advice.append(
+            f"give the grip setting of {len(unknown)} demonstration(s) recorded as unknown "
+            f"({', '.join(sorted(unknown)[:3])}{', ...' if len(unknown) > 3 else ''}): the "
+            "location and gesture checks leave them out"
+        )
     splits = []
     if any(len(locs) >= 2 for locs in groups.values()):
         splits.append("location")
