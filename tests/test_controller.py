@@ -363,3 +363,21 @@ def test_the_ros_node_logic_runs_two_handovers_armed_released_rearmed():
     assert all(d["handover"] == 2 for d in second)
     assert "re-armed while armed" in (node.rearm(), node.rearm())[1]
     assert node.handover == 4
+
+
+def test_the_decision_period_has_one_default_everywhere():
+    """The 0.25 s period is written once (PolicyConfig); controllers, replays and CLIs use it."""
+    import inspect
+
+    from gripnet.cli import build_parser
+    from gripnet.control.controller import ControllerConfig
+    from gripnet.control.policy import DEFAULT_PERIOD_S, PolicyConfig
+    from gripnet.control.setup import controller_config
+    from gripnet.control.simulate import simulate
+
+    assert PolicyConfig().period_s == ControllerConfig.period_s == DEFAULT_PERIOD_S
+    for fn in (controller_config, simulate):
+        assert inspect.signature(fn).parameters["period_s"].default == DEFAULT_PERIOD_S
+    parser = build_parser()
+    for cmd in (["control", "--model", "m", "--source", "replay:x"], ["ros-node", "--model", "m"]):
+        assert parser.parse_args(cmd).period == DEFAULT_PERIOD_S

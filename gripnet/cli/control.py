@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.cli._common import FORMAT_HELP
+from gripnet.control.policy import DEFAULT_PERIOD_S
 
 DESCRIPTION = """\
 Every --period seconds take the newest frames, check them, classify, apply the release policy
@@ -60,7 +61,9 @@ def register(subparsers: Any) -> None:
         "--sink", default="stdout", metavar="SINK", help="stdout, a file of JSON lines, or bag:PATH"
     )
     p.add_argument("--topic", default="/haptic_map", help="rosbag2 replay: the pressure-map topic")
-    p.add_argument("--period", type=float, default=0.25, help="seconds between decisions")
+    p.add_argument(
+        "--period", type=float, default=DEFAULT_PERIOD_S, help="seconds between decisions"
+    )
     p.add_argument(
         "--speed", type=_speed, default=1.0, help="replay speed: X times real time, or max"
     )

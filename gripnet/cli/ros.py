@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.cli._common import FORMAT_HELP
+from gripnet.control.policy import DEFAULT_PERIOD_S
 
 
 def register(subparsers: Any) -> None:
@@ -27,7 +28,7 @@ def register(subparsers: Any) -> None:
         help="latched std_msgs/Bool: true from the release until the node is re-armed",
     )
     n.add_argument("--status", default="/gripnet/status", help="std_msgs/String JSON status")
-    n.add_argument("--period", type=float, default=0.25)
+    n.add_argument("--period", type=float, default=DEFAULT_PERIOD_S)
     n.add_argument("--format", default=None, help=FORMAT_HELP)
     n.add_argument("--threads", type=int, default=1)
     n.add_argument(

@@ -51,7 +51,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gripnet.control.policy import PolicyConfig, ReleasePolicy
+from gripnet.control.policy import DEFAULT_PERIOD_S, PolicyConfig, ReleasePolicy
 from gripnet.sensors import SensorLayout
 
 # Contact (for the minimum wait) must last this long; a bump of the glove is not contact.
@@ -70,7 +70,7 @@ class WindowModel(Protocol):
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    period_s: float = 0.25
+    period_s: float = DEFAULT_PERIOD_S
     timeout_s: float = 0.5
     max_gap_frames: float = 1.5
     max_value: float | None = None

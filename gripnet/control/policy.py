@@ -19,13 +19,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: Seconds between decisions (Table 3): the one default every controller, replay and CLI uses.
+DEFAULT_PERIOD_S = 0.25
+
 
 @dataclass(frozen=True)
 class PolicyConfig:
     threshold: float = 0.5
     k_consecutive: int = 2
     min_wait_s: float = 0.0
-    period_s: float = 0.25
+    period_s: float = DEFAULT_PERIOD_S
 
     def __post_init__(self) -> None:
         # A threshold above 1 is legal: no probability reaches it, so the policy never

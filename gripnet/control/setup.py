@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.control.controller import ControllerConfig, recording_frames
+from gripnet.control.policy import DEFAULT_PERIOD_S
 from gripnet.errors import RecordingError
 from gripnet.recording import FRAMES_FILE, read_meta
 from gripnet.sensors import SensorLayout, layout_from_mask
@@ -37,7 +38,7 @@ def limit_threads(n: int = 1) -> None:
 def controller_config(
     manifest: dict[str, Any],
     *,
-    period_s: float = 0.25,
+    period_s: float = DEFAULT_PERIOD_S,
     timeout_s: float = 0.5,
     k_consecutive: int | None = None,
     min_wait_s: float | None = None,

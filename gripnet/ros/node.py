@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.control.controller import ReleaseController
+from gripnet.control.policy import DEFAULT_PERIOD_S
 from gripnet.control.setup import controller_config
 
 IMAGE = "sensor_msgs/Image"
@@ -113,7 +114,7 @@ def run_node(
     input_topic: str = "/gripnet/haptic_map",
     command_topic: str = "/gripnet/release",
     status_topic: str = "/gripnet/status",
-    period_s: float = 0.25,
+    period_s: float = DEFAULT_PERIOD_S,
     name: str = "gripnet_release",
 ) -> None:
     """Run until ROS shuts down (Ctrl-C, ``rosnode kill``)."""
