@@ -314,6 +314,21 @@ def test_calibration_chooses_k_with_the_threshold_on_the_same_replays():
     assert (pol.k_consecutive, pol.threshold, pol.min_wait_s) == (4, tuned.threshold, 0.5)
 
 
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"min_threshold": 1.5}, "min_threshold"),
+        ({"min_threshold": -0.1}, "min_threshold"),
+        ({"max_groups": 0}, "max_groups"),
+    ],
+)
+def test_calibration_settings_out_of_range_are_refused(kwargs, field):
+    from gripnet.evaluation.calibration import CalibrationConfig
+
+    with pytest.raises(ValueError, match=f"eval.calibration.{field}"):
+        CalibrationConfig(**kwargs)
+
+
 @pytest.mark.parametrize("bad", [[], [0], [2, -1], [2.5], [True]])
 def test_k_candidates_must_be_positive_integers(bad):
     from gripnet.evaluation.calibration import CalibrationConfig

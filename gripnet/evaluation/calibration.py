@@ -66,15 +66,15 @@ class CalibrationConfig:
                     f">= 1, got {list(ks)}"
                 )
             object.__setattr__(self, "k_candidates", tuple(sorted(set(ks))))
+        if not (0.0 <= self.min_threshold <= 1.0):
+            raise ValueError(
+                f"eval.calibration.min_threshold must be in [0, 1], got {self.min_threshold}"
+            )
 
     def column(self, split_held_out: str | None) -> str:
         """The manifest column inner folds leave out, for a split holding out ``split_held_out``
         (None: a split that holds out no column; then ``location``)."""
         return split_held_out if self.group_by == "split" and split_held_out else "location"
-        if not (0.0 <= self.min_threshold <= 1.0):
-            raise ValueError(
-                f"eval.calibration.min_threshold must be in [0, 1], got {self.min_threshold}"
-            )
 
 
 def early_threshold(
