@@ -219,9 +219,8 @@ def _capped(
     floor: float,
 ) -> tuple[float, list[dict[str, Any]]]:
     """The lowest threshold within ``cap`` under ``policy`` and each replay's early threshold."""
-    replays = []
-    for tr in traces:
-        e = early_threshold(
+    early = [
+        early_threshold(
             tr.times_s,
             tr.p_release,
             ready_s=tr.handover.ready_s,
@@ -229,13 +228,13 @@ def _capped(
             policy=policy,
             events=timing.events,
         )
-        replays.append(
-            {"recording": tr.recording, "inner_fold": tr.inner_fold, "early_threshold": _finite(e)}
-        )
-    values = [
-        -math.inf if r["early_threshold"] is None else float(r["early_threshold"]) for r in replays
+        for tr in traces
     ]
-    return float(threshold_for_cap(values, cap, floor=floor)), replays
+    replays = [
+        {"recording": tr.recording, "inner_fold": tr.inner_fold, "early_threshold": _finite(e)}
+        for tr, e in zip(traces, early, strict=True)
+    ]
+    return float(threshold_for_cap(early, cap, floor=floor)), replays
 
 
 def _outcome(tr: _Trace, policy: PolicyConfig, timing: TimingConfig) -> str:

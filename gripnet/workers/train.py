@@ -243,8 +243,8 @@ def train_worker(
         not_yet_useful(
             best["model"],
             best["location_success"],
-            best.get("location_no_release", float("nan")),
-            best.get("location_late", float("nan")),
+            best["location_no_release"],
+            best["location_late"],
         )
         if live
         else None
