@@ -1001,3 +1001,24 @@ def test_onnx_graphs_match_every_estimator_variant(variant):
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-5)
     one = session.run(None, {"frames": frames[100:101]})[0]  # batch 1 gives the batch's number
     np.testing.assert_allclose(one, got[100:101], rtol=0, atol=1e-6)
+
+
+def test_scope_facts_and_the_card_take_an_unknown_mass():
+    """A glove set imported with ``mass_kg=unknown`` exports: the card says so, no height."""
+    from types import SimpleNamespace
+
+    from gripnet.deploy.card import _heights, render_markdown
+    from gripnet.deploy.export import _scope_facts
+
+    def rec(obj, mass, loc):
+        row = SimpleNamespace(object=obj, mass_kg=mass, location=loc, user="w1", setting="unknown")
+        return SimpleNamespace(row=row, n_frames=100)
+
+    index = SimpleNamespace(
+        recordings=[rec("bolt", 0.216, 0), rec("bolt", None, 1), rec("box", None, 0)]
+    )
+    facts = _scope_facts(index, [0, 1, 2])
+    assert facts["objects"]["bolt"] == {"mass_kg": 0.216, "recordings": 2, "locations": [0, 1]}
+    assert facts["objects"]["box"]["mass_kg"] is None and facts["n_frames"] == 300
+    text = render_markdown(_heights({"training_data": {"objects": facts["objects"]}}))
+    assert "| box | mass unknown |" in text and "| bolt | 0.216 |" in text

@@ -268,7 +268,7 @@ def _heights(m: Mapping[str, Any]) -> list[Block]:
     for name, o in objects.items():
         mass = o.get("mass_kg")
         if not isinstance(mass, int | float) or mass <= 0:
-            rows.append([name, "n/a", "n/a", "n/a"])
+            rows.append([name, "mass unknown", "n/a", "n/a"])
             continue
         anywhere = strict_limit(mass)
         overhead = strict_limit(mass, ["skull_forehead"])

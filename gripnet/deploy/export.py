@@ -192,10 +192,9 @@ def _scope_facts(index: DatasetIndex, recs: list[int]) -> dict[str, Any]:
     objects: dict[str, dict[str, Any]] = {}
     for p in recs:
         row = index.recordings[p].row
-        o = objects.setdefault(
-            row.object, {"mass_kg": float(row.mass_kg), "recordings": 0, "locations": set()}
-        )
-        o["mass_kg"] = max(o["mass_kg"], float(row.mass_kg))
+        o = objects.setdefault(row.object, {"mass_kg": None, "recordings": 0, "locations": set()})
+        if row.mass_kg is not None:  # None: recorded as unknown
+            o["mass_kg"] = max(o["mass_kg"] or 0.0, float(row.mass_kg))
         o["recordings"] += 1
         o["locations"].add(int(row.location))
     for o in objects.values():
