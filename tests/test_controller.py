@@ -365,19 +365,19 @@ def test_the_ros_node_logic_runs_two_handovers_armed_released_rearmed():
     assert node.handover == 4
 
 
-def test_the_decision_period_has_one_default_everywhere():
-    """The 0.25 s period is written once (PolicyConfig); controllers, replays and CLIs use it."""
-    import inspect
-
+def test_the_decision_period_comes_from_the_export_else_one_default():
+    """The export's k was calibrated at its policy's period, so the controller decides at that
+    period unless told otherwise; the 0.25 s fallback is written once (PolicyConfig)."""
     from gripnet.cli import build_parser
     from gripnet.control.controller import ControllerConfig
     from gripnet.control.policy import DEFAULT_PERIOD_S, PolicyConfig
     from gripnet.control.setup import controller_config
-    from gripnet.control.simulate import simulate
 
     assert PolicyConfig().period_s == ControllerConfig.period_s == DEFAULT_PERIOD_S
-    for fn in (controller_config, simulate):
-        assert inspect.signature(fn).parameters["period_s"].default == DEFAULT_PERIOD_S
+    manifest = {"policy": {"k_consecutive": 4, "period_s": 0.1}, "training_data": {}}
+    assert controller_config(manifest).period_s == 0.1
+    assert controller_config(manifest, period_s=0.5).period_s == 0.5
+    assert controller_config({"policy": {}, "training_data": {}}).period_s == DEFAULT_PERIOD_S
     parser = build_parser()
     for cmd in (["control", "--model", "m", "--source", "replay:x"], ["ros-node", "--model", "m"]):
-        assert parser.parse_args(cmd).period == DEFAULT_PERIOD_S
+        assert parser.parse_args(cmd).period is None  # the export's, unless given

@@ -62,7 +62,10 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--topic", default="/haptic_map", help="rosbag2 replay: the pressure-map topic")
     p.add_argument(
-        "--period", type=float, default=DEFAULT_PERIOD_S, help="seconds between decisions"
+        "--period",
+        type=float,
+        default=None,
+        help=f"seconds between decisions (default: the export's policy, else {DEFAULT_PERIOD_S})",
     )
     p.add_argument(
         "--speed", type=_speed, default=1.0, help="replay speed: X times real time, or max"

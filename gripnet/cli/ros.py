@@ -28,7 +28,12 @@ def register(subparsers: Any) -> None:
         help="latched std_msgs/Bool: true from the release until the node is re-armed",
     )
     n.add_argument("--status", default="/gripnet/status", help="std_msgs/String JSON status")
-    n.add_argument("--period", type=float, default=DEFAULT_PERIOD_S)
+    n.add_argument(
+        "--period",
+        type=float,
+        default=None,
+        help=f"seconds between decisions (default: the export's policy, else {DEFAULT_PERIOD_S})",
+    )
     n.add_argument("--format", default=None, help=FORMAT_HELP)
     n.add_argument("--threads", type=int, default=1)
     n.add_argument(

@@ -38,7 +38,7 @@ def limit_threads(n: int = 1) -> None:
 def controller_config(
     manifest: dict[str, Any],
     *,
-    period_s: float = DEFAULT_PERIOD_S,
+    period_s: float | None = None,
     timeout_s: float = 0.5,
     k_consecutive: int | None = None,
     min_wait_s: float | None = None,
@@ -46,13 +46,16 @@ def controller_config(
     threshold: float | None = None,
     clock_tolerance_s: float | None = None,
 ) -> ControllerConfig:
-    """Controller settings: the caller's where given, else the export's policy and data."""
+    """Controller settings: the caller's where given, else the export's policy and data.
+
+    The period too: the export's ``k`` was calibrated at its policy's period, so ``k`` decisions
+    in a row mean the same time only at that pace."""
     policy = manifest.get("policy") or {}
     data = manifest["training_data"]
     if max_value is None and data.get("value_max"):
         max_value = VALUE_MARGIN * float(data["value_max"])
     return ControllerConfig(
-        period_s=period_s,
+        period_s=float(policy.get("period_s", DEFAULT_PERIOD_S) if period_s is None else period_s),
         timeout_s=timeout_s,
         max_value=max_value,
         k_consecutive=int(

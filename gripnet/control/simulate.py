@@ -38,7 +38,6 @@ import numpy as np
 
 from gripnet.catalog import OBJECTS
 from gripnet.control.controller import ReleaseController, run_replay
-from gripnet.control.policy import DEFAULT_PERIOD_S
 from gripnet.control.setup import controller_config
 from gripnet.errors import GripnetError
 from gripnet.evaluation.events import EventConfig, event_outcome
@@ -234,7 +233,7 @@ def simulate(
     tolerance_s: float = DEFAULT_TOLERANCE_S,
     late_bound_s: float = DEFAULT_LATE_BOUND_S,
     horizon_s: float | None = None,
-    period_s: float = DEFAULT_PERIOD_S,
+    period_s: float | None = None,
     progress: Callable[[Iterable[int]], Iterable[int]] | None = None,
 ) -> dict[str, Any]:
     """Run ``n`` closed-loop trials of the loaded export ``model``: ``{"summary", "trials"}``.
@@ -310,7 +309,7 @@ def simulate(
             "late_bound_s": late_bound_s,
             "no_release_after_s": horizon,
         },
-        "period_s": period_s,
+        "period_s": cfg.period_s,
         "paper": PAPER,
     }
     return {"summary": summary, "trials": trials}

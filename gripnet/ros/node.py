@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 
 from gripnet.control.controller import ReleaseController
-from gripnet.control.policy import DEFAULT_PERIOD_S
 from gripnet.control.setup import controller_config
 
 IMAGE = "sensor_msgs/Image"
@@ -114,7 +113,7 @@ def run_node(
     input_topic: str = "/gripnet/haptic_map",
     command_topic: str = "/gripnet/release",
     status_topic: str = "/gripnet/status",
-    period_s: float = DEFAULT_PERIOD_S,
+    period_s: float | None = None,
     name: str = "gripnet_release",
 ) -> None:
     """Run until ROS shuts down (Ctrl-C, ``rosnode kill``)."""
@@ -206,5 +205,5 @@ def run_node(
             command.publish(Bool(data=d["state"] == RELEASED))
         status.publish(String(data=json.dumps(d)))
 
-    rospy.Timer(rospy.Duration.from_sec(period_s), on_timer)
+    rospy.Timer(rospy.Duration.from_sec(cfg.period_s), on_timer)
     rospy.spin()
