@@ -1022,3 +1022,18 @@ def test_scope_facts_and_the_card_take_an_unknown_mass():
     assert facts["objects"]["box"]["mass_kg"] is None and facts["n_frames"] == 300
     text = render_markdown(_heights({"training_data": {"objects": facts["objects"]}}))
     assert "| box | mass unknown |" in text and "| bolt | 0.216 |" in text
+
+
+def test_the_winner_reason_takes_a_bound_the_report_wrote_as_null():
+    """The report writes a NaN bound as null; the reason then computes it instead of crashing
+    after minutes of refitting."""
+    from gripnet.deploy.export import _winner_reason
+
+    record = {
+        "winner": {"events": {"early": 0, "n": 48, "early_upper95": None}},
+        "cap": 0.01,
+        "split": "location",
+        "rule_name": "events",
+    }
+    assert "0/48 test handovers released early" in _winner_reason(record)
+    assert "upper 95 % bound 6.1 %" in _winner_reason(record)

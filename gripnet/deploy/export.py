@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
+import math
 import os
 import warnings
 from collections.abc import Sequence
@@ -58,6 +59,7 @@ from gripnet.deploy.manifest import (
 from gripnet.deploy.onnx_graph import sklearn_onnx, torch_onnx
 from gripnet.deploy.publish import check_target, publish
 from gripnet.errors import ExportError
+from gripnet.evaluation.events import upper_bound
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
 from gripnet.models.classifier import GripClassifier, window_frames
 from gripnet.models.registry import model_spec
@@ -136,6 +138,8 @@ def _winner_reason(record: dict[str, Any]) -> str:
     ev = win.get("events") or {}
     if record.get("rule_name") == "events" and ev.get("n") and isinstance(cap, int | float):
         bound = ev.get("early_upper95")
+        if not isinstance(bound, int | float) or math.isnan(bound):  # the report writes NaN as null
+            bound = upper_bound(int(ev["early"]), int(ev["n"]))
         text += (
             f": {ev['early']}/{ev['n']} test handovers released early on unseen {split} "
             f"(upper 95 % bound {100 * bound:.1f} %), {record.get('gate') or 'rate'} "
