@@ -656,3 +656,16 @@ def test_writer_checks_its_header(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(RecordingError, match="missing Tekscan movie"):
         read_tekscan(tmp_path / "nope.csv")
+
+
+def test_a_second_comments_line_continues_the_one_block(tmp_path):
+    """Two COMMENTS lines (one apart from the other) make one comment, written back as text,
+    not as a Python list."""
+    header = [h for h in HEADER if not h.startswith("COMMENTS")]
+    at = header.index("COLS 4")
+    header[at : at + 1] = ["COMMENTS first note", "COLS 4", "COMMENTS second note"]
+    mv = read_tekscan(save(tmp_path, movie_lines(header=header)))
+    assert mv.header["COMMENTS"] == "first note\nsecond note"
+    out = write_tekscan(tmp_path / "w.csv", mv.frames, mv.layout, header=mv.header)
+    assert "[" not in out.read_text(encoding="latin-1").split("\n@@")[0].split("COMMENTS")[1]
+    assert read_tekscan(out).header["COMMENTS"] == "first note\nsecond note"

@@ -203,11 +203,17 @@ def _parse_header(text: str, path: Path) -> _Header:
         if not s:
             continue
         c = _COMMENTS_RE.match(s)
-        if c is not None and "COMMENTS" not in values:
-            comments = [c.group(1)] if c.group(1) else []
-            values["COMMENTS"] = ""
-            lines["COMMENTS"] = lineno
-            raw_text["COMMENTS"] = c.group(1)
+        if c is not None:
+            # A second COMMENTS line continues the one block (it is written back as one).
+            if comments is None:
+                earlier = values.get("COMMENTS")
+                comments = str(earlier).split("\n") if earlier else []
+            if c.group(1):
+                comments.append(c.group(1))
+            if "COMMENTS" not in values:
+                values["COMMENTS"] = ""
+                lines["COMMENTS"] = lineno
+                raw_text["COMMENTS"] = c.group(1)
             continue
         m = _KEYWORD_RE.match(s)
         if comments is not None:
