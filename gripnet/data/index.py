@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.data.layouts import layout_key
+from gripnet.data.layouts import describe, layout_key
 from gripnet.data.manifest import DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, LabelingError, LayoutError, RecordingError
 from gripnet.labeling.rule import frame_labels
@@ -348,11 +348,8 @@ class DatasetIndex:
                 layout, first_id = rec_layout, row.id
             elif layout_key(rec_layout) != layout_key(layout):
                 raise DatasetError(
-                    f"{source}: sensor layout {rec_layout.name!r} ({rec_layout.shape[0]}x"
-                    f"{rec_layout.shape[1]}, mask {rec_layout.mask_hash[:12]}, {rec_layout.units}, "
-                    f"{rec_layout.fps:g} Hz) differs from {layout.name!r} ({layout.shape[0]}x"
-                    f"{layout.shape[1]}, mask {layout.mask_hash[:12]}, {layout.units}, "
-                    f"{layout.fps:g} Hz) of recording {first_id!r}: all recordings of a dataset "
+                    f"{source}: sensor layout {describe(rec_layout)} differs from "
+                    f"{describe(layout)} of recording {first_id!r}: all recordings of a dataset "
                     "must share one layout, unit and frame rate; `gripnet dataset validate` "
                     "lists the layouts and how to proceed"
                 )
