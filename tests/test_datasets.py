@@ -405,3 +405,38 @@ def test_window_bank_takes_hidden_labels_and_checks_their_count(labelled_index):
     assert torch.equal(orders[0], orders[1])  # seeded shuffling
     assert sorted(orders[0].tolist()) == list(range(len(s)))
     assert [len(b[1]) for b in bank_loader(bank, 7)][:-1] == [7] * (len(s) // 7 - (len(s) % 7 == 0))
+
+
+@pytest.mark.parametrize("dtype", ["uint8", "uint16", "float32"])
+def test_window_frames_are_the_clamped_causal_frames_with_masked_cells_zeroed(tmp_path, dtype):
+    from conftest import SMALL_MASKED
+
+    from gripnet.models.classifier import window_frames
+
+    def frames(n, shape, rng):
+        x = rng.integers(0, 200 if dtype == "uint8" else 60000, size=(n, *shape)).astype(dtype)
+        if dtype == "float32":
+            x += 0.5  # stored as float32 (integer-valued frames are compacted)
+        x[:, SMALL_MASKED[3][0], SMALL_MASKED[3][1]] = 7  # a value where no sensel is
+        return x
+
+    make_labelled_dataset(
+        tmp_path / "ds", users=("u1",), objects=("hammer_10oz",), locations=(0,), frames=frames
+    )
+    if dtype == "float32":  # written by another tool: NaN where no sensel is
+        path = next((tmp_path / "ds").rglob("frames.npy"))
+        x = np.load(path)
+        x[:, SMALL_MASKED[0][0], SMALL_MASKED[0][1]] = np.nan
+        np.save(path, x)
+    index = DatasetIndex.from_folder(tmp_path / "ds")
+    src = index.recordings[0].frames.read(0, index.recordings[0].n_frames)
+    assert src.dtype == np.dtype(dtype)
+    k, stride = 3, 2
+    at = np.array([0, 1, 3, 4, 10, 11, 40, 79])
+    got = window_frames(index, 0, at, k, stride)
+    assert got.dtype == np.float32 and got.shape == (len(at), k, *index.layout.shape)
+    for i, t in enumerate(at):
+        for j in range(k):
+            want = src[max(0, t - (k - 1 - j) * stride)].astype(np.float32)
+            want[~index.layout.mask] = 0.0
+            np.testing.assert_array_equal(got[i, j], want)

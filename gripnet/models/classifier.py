@@ -39,11 +39,31 @@ def window_frames(
     offsets = stride * np.arange(k - 1, -1, -1)
     lo = max(0, int(frames.min()) - int(offsets[0])) if frames.size else 0
     hi = int(frames.max()) + 1 if frames.size else 0
-    block = src.read(lo, hi).astype(np.float32)
     idx = np.maximum(frames[:, None] - offsets[None, :], 0) - lo
-    out = block[idx]
-    out[..., ~index.layout.mask] = 0.0
-    return out
+    # Gather in the file's dtype, then mask and convert: a replay decides on one frame in 25,
+    # so converting the whole block first cost more than everything after it.
+    out = src.read(lo, hi)[idx]
+    if np.issubdtype(out.dtype, np.integer):
+        out *= index.layout.mask.astype(out.dtype)
+    else:  # the index does not scan float frames, and NaN times 0 would stay NaN
+        out = np.where(index.layout.mask, out, out.dtype.type(0))
+    return out.astype(np.float32, copy=False)
+
+
+def _pooled_windows(
+    pooling: Any, index: DatasetIndex, rec: int, frames: np.ndarray, k: int, stride: int
+) -> np.ndarray:
+    """The channels ``[N, k, C]`` of the windows ending at ``frames``, each frame pooled once."""
+    from gripnet.models.sklearn_models import sensel_features
+
+    frames = np.asarray(frames).astype(np.int64, copy=False)
+    offsets = stride * np.arange(k - 1, -1, -1)
+    need = np.maximum(frames[:, None] - offsets[None, :], 0)
+    used, inverse = np.unique(need, return_inverse=True)
+    # The frames in the float32 the window path feeds (one frame is a window of k=1).
+    pixels = window_frames(index, rec, used, 1, 1)[:, 0]
+    z = pooling.frame_channels(sensel_features(pixels, pooling.layout))
+    return z[inverse.reshape(need.shape)]
 
 
 class GripClassifier:
@@ -91,7 +111,11 @@ class GripClassifier:
         if len(train) == 0:
             raise ValueError("no training samples in this fold")
         t0 = time.perf_counter()
-        if self.kind == "sklearn":
+        pooling = self._pooling() if labels is None else None
+        if pooling is not None:
+            self._fit_pooled(pooling, index, train)
+            self.fit_info = {"n_train": len(train), "n_labelled": len(train)}
+        elif self.kind == "sklearn":
             X, y, _ = to_numpy(index, train, window=self.window)
             if labels is not None:
                 y = np.asarray(labels, dtype=np.int64)
@@ -109,6 +133,28 @@ class GripClassifier:
             )
         self.fit_info["train_time_s"] = time.perf_counter() - t0
         return self.fit_info
+
+    def _fit_pooled(self, pooling: Any, index: DatasetIndex, train: Samples) -> None:
+        """``Pipeline.fit`` of a pooled-pressure model from frames pooled once each.
+
+        The same steps see the same numbers as when the pipeline is fitted on whole windows
+        (:func:`to_numpy`), which would hold every frame ``k`` times (21 for ``hgb``).
+        """
+        k, stride = self.window
+        y = train.labels(index)
+        if np.any(y < 0):
+            raise ValueError("samples include frames labelled -1 (ignore); they are not samples")
+        if len(np.unique(y)) < 2:
+            raise ValueError("the labelled training samples of this fold hold one class only")
+        # PressureFeatures learns nothing from data: a row of the window's width fixes it.
+        pooling.fit(np.zeros((1, k * self.layout.n_sensels), dtype=np.float32))
+        z = np.empty((len(train), k, pooling.n_channels_))
+        for rec, where in train.by_recording():
+            z[where] = _pooled_windows(pooling, index, rec, train.frame[where], k, stride)
+        Xt = pooling.from_pooled(z)
+        for _, step in self.model.steps[1:-1]:
+            Xt = step.fit_transform(Xt, y)
+        self.model.steps[-1][1].fit(Xt, y)
 
     def _fit_torch(
         self,
@@ -186,12 +232,49 @@ class GripClassifier:
     def predict_frames(self, index: DatasetIndex, rec: int, frames: np.ndarray) -> np.ndarray:
         """P(release) at ``frames`` of recording ``rec`` (any frames, labelled or not)."""
         k, stride = self.window
+        pooling = self._pooling()
+        if pooling is not None:
+            return self._predict_pooled(pooling, index, rec, np.asarray(frames), k, stride)
         out = np.empty(len(frames), dtype=np.float32)
         for s in range(0, len(frames), PREDICT_CHUNK):
             chunk = frames[s : s + PREDICT_CHUNK]
             out[s : s + len(chunk)] = self.predict_proba(
                 window_frames(index, rec, chunk, k, stride)
             )
+        return out
+
+    def _pooling(self) -> Any:
+        """The fitted :class:`PressureFeatures` step that starts this model, if one does."""
+        if self.kind != "sklearn":
+            return None
+        from sklearn.pipeline import Pipeline
+
+        from gripnet.models.features import PressureFeatures
+
+        model = self.model
+        if isinstance(model, Pipeline) and isinstance(model.steps[0][1], PressureFeatures):
+            return model.steps[0][1]
+        return None
+
+    def _predict_pooled(
+        self, pooling: Any, index: DatasetIndex, rec: int, frames: np.ndarray, k: int, stride: int
+    ) -> np.ndarray:
+        """:meth:`predict_frames` of a pooled-pressure model, each frame pooled once.
+
+        Windows of long history overlap (21 frames of each decision), so pooling the frames
+        first and gathering the windows from their channels gives the same features as
+        pooling every window, at a fraction of the memory and time.
+        """
+        out = np.empty(len(frames), dtype=np.float32)
+        if not len(frames):
+            return out
+        windows = _pooled_windows(pooling, index, rec, frames, k, stride)
+        rest = self.model[1:]
+        classes = list(self.model.classes_)
+        for s in range(0, len(frames), PREDICT_CHUNK):
+            part = pooling.from_pooled(windows[s : s + PREDICT_CHUNK])
+            proba = rest.predict_proba(part)
+            out[s : s + len(part)] = proba[:, classes.index(1)]
         return out
 
     def predict_samples(self, index: DatasetIndex, samples: Samples) -> np.ndarray:
