@@ -275,6 +275,29 @@ def test_pooled_models_fit_through_the_interface_and_are_causal(name, pooled_dat
     assert not np.array_equal(q[t0 + 1 :], p[t0 + 1 :])
 
 
+@pytest.mark.parametrize("name", POOLED)
+def test_pooling_each_frame_once_fits_and_predicts_what_whole_windows_do(
+    name, pooled_dataset, monkeypatch
+):
+    index = DatasetIndex.from_folder(pooled_dataset)
+    spec = _spec(name)
+    train = select_samples(index, time_subsample=2)
+    once = GripClassifier(spec, index.layout, seed=0)
+    assert once._pooling() is not None  # the model takes the frame-by-frame path
+    once.fit(index, train)
+    with monkeypatch.context() as m:  # the pipeline fitted and run on whole raw windows
+        m.setattr(GripClassifier, "_pooling", lambda self: None)
+        whole = GripClassifier(spec, index.layout, seed=0)
+        whole.fit(index, train)
+        frames = np.r_[0, 1, 2, np.arange(3, index.recordings[1].n_frames, 3)]
+        want = whole.predict_frames(index, 1, frames)
+        # the frame path reads the same fitted pipeline the window path built
+        assert np.array_equal(once.predict_frames(index, 1, frames), want)
+    np.testing.assert_array_equal(once.predict_frames(index, 1, frames), want)
+    windows = window_frames(index, 1, frames, spec.k, spec.stride)
+    np.testing.assert_array_equal(once.predict_proba(windows), want)
+
+
 def _run_folder(folder: Path, dataset: Path, spec: ModelSpec) -> Path:
     """A run folder as gripnet-train leaves it (resolved config + metrics), without fitting."""
     model = {

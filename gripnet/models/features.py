@@ -170,14 +170,27 @@ class PressureFeatures(TransformerMixin, BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, reset=False)
         n, k = X.shape[0], int(self.k)
-        frames = np.asarray(X, dtype=np.float64).reshape(n, k, -1)
-        if n == 0:
-            return np.zeros((0, k, self.n_channels_))
-        return np.add.reduceat(frames[:, :, self.gather_], self.starts_, axis=2)
+        z = self.frame_channels(np.asarray(X).reshape(n * k, -1))
+        return z.reshape(n, k, self.n_channels_)
+
+    def frame_channels(self, sensels: np.ndarray) -> np.ndarray:
+        """The channels of single frames: sensel rows ``[M, n_sensels]`` -> ``[M, C]`` float64.
+
+        Windows share frames, so a caller holding a recording pools each frame once here and
+        gathers the windows with :meth:`from_pooled`; the numbers are :meth:`transform`'s.
+        """
+        check_is_fitted(self)
+        frames = np.asarray(sensels, dtype=np.float64)
+        if frames.shape[0] == 0:
+            return np.zeros((0, self.n_channels_))
+        return np.add.reduceat(frames[:, self.gather_], self.starts_, axis=1)
 
     def transform(self, X: Any) -> np.ndarray:
         """``[N, n_features_out]`` float64 features (columns as in the module text)."""
-        z = self.pooled(X)
+        return self.from_pooled(self.pooled(X))
+
+    def from_pooled(self, z: np.ndarray) -> np.ndarray:
+        """The features of windows given as their channels ``[N, k, C]`` (see :meth:`pooled`)."""
         n = z.shape[0]
         parts = []
         if self.frames == "all":
