@@ -26,31 +26,21 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import atomic_dir, read_json_object, write_json_atomic
-from gripnet.catalog import GESTURES, HAND_RELATIONS, ORIENTATIONS
+from gripnet.atomic import atomic_dir, write_json_atomic
 from gripnet.errors import LayoutError, RecordingError
+
+# The meta.json keys and columns, defined with its schema and named here too, where the
+# recording code that uses them has always found them.
+from gripnet.schemas.recording import DESCRIPTIVE_META as DESCRIPTIVE_META
+from gripnet.schemas.recording import EVENT_KEYS, META_FILE, META_SCHEMA_VERSION, RecordingMeta
+from gripnet.schemas.recording import MANIFEST_COLUMNS as MANIFEST_COLUMNS
+from gripnet.schemas.recording import RESERVED_COLUMNS as RESERVED_COLUMNS
+from gripnet.schemas.recording import TRUTH_KEYS as TRUTH_KEYS
 from gripnet.sensors import SensorLayout
 
 FRAMES_FILE = "frames.npy"
 AUDIO_FILE = "audio.wav"
 LABELS_FILE = "labels.npy"
-META_FILE = "meta.json"
-
-META_SCHEMA_VERSION = 1
-EVENT_KEYS = ("contact_s", "command_s", "release_s")
-TRUTH_KEYS = ("contact_s", "command_s", "giver_release_s")
-# What a recording is of: the keys a user gives (or an importer asks for), which are also the
-# manifest's descriptive columns.
-DESCRIPTIVE_META = (
-    "user",
-    "object",
-    "mass_kg",
-    "location",
-    "gesture",
-    "orientation",
-    "hand_relation",
-)
-REQUIRED_META = (*DESCRIPTIVE_META, "fps", "layout", "events")
 # Gloves recorded outside the paper's protocol may not know these: ``unknown`` on import,
 # null in meta.json, ``unknown`` in manifest.csv and in split group columns. Splits that group
 # by one of them skip (and list) such recordings; the safety table says "mass unknown".
@@ -134,96 +124,10 @@ class Recording:
 # -- validation ---------------------------------------------------------------------------------
 
 
-def validate_meta(meta: Mapping[str, Any], source: str) -> None:
-    """Check the required fields and their types; errors name ``source`` and the field."""
-    for key in REQUIRED_META:
-        if key not in meta:
-            raise RecordingError(f"{source}: missing field {key!r}")
-    for key in ("user", "object"):
-        if not isinstance(meta[key], str) or not meta[key]:
-            raise RecordingError(
-                f"{source}: field {key!r} must be a non-empty string, got {meta[key]!r}"
-            )
-    if meta["mass_kg"] is not None:
-        _positive(meta, "mass_kg", source)
-    _positive(meta, "fps", source)
-    if (
-        not isinstance(meta["location"], int)
-        or isinstance(meta["location"], bool)
-        or meta["location"] < 0
-    ):
-        raise RecordingError(
-            f"{source}: field 'location' must be a grip location index >= 0, got {meta['location']!r}"
-        )
-    for key, allowed in (
-        ("gesture", GESTURES),
-        ("orientation", ORIENTATIONS),
-        ("hand_relation", HAND_RELATIONS),
-    ):
-        if meta[key] is not None and meta[key] not in allowed:
-            raise RecordingError(
-                f"{source}: field {key!r} must be one of {'|'.join(allowed)} or null (unknown), "
-                f"got {meta[key]!r}"
-            )
-    events = meta["events"]
-    if not isinstance(events, Mapping):
-        raise RecordingError(
-            f"{source}: field 'events' must be an object with {', '.join(EVENT_KEYS)}"
-        )
-    for key, value in events.items():
-        if value is not None and not _is_finite_number(value):
-            raise RecordingError(
-                f"{source}: field 'events.{key}' must be a number of seconds or null, got {value!r}"
-            )
-    columns = meta.get("columns")
-    if columns is not None:
-        _check_columns(columns, source)
-    truth = meta.get("truth")
-    if truth is not None:
-        for key in TRUTH_KEYS:
-            if not _is_finite_number(truth.get(key)):
-                raise RecordingError(f"{source}: field 'truth.{key}' must be a number of seconds")
-
-
-# The columns of a dataset's manifest.csv, one row per recording (gripnet.data.manifest).
-# They live here because validating a recording's extra ``columns`` needs them.
-MANIFEST_COLUMNS = ("id", *DESCRIPTIVE_META, "n_frames", "fps", "path")
-# Names an extra column may not take: the manifest's own columns and the split group names.
-RESERVED_COLUMNS = (*MANIFEST_COLUMNS, "recording", "setting", "frame", "time_s")
-
-
-def _check_columns(columns: Any, source: str) -> None:
-    """``columns``: extra manifest columns, name -> a short scalar value."""
-    if not isinstance(columns, Mapping):
-        raise RecordingError(f"{source}: field 'columns' must be an object of name: value")
-    for name, value in columns.items():
-        if not isinstance(name, str) or not name.isidentifier():
-            raise RecordingError(
-                f"{source}: field 'columns': {name!r} is not a plain name (letters, digits, _)"
-            )
-        if name in RESERVED_COLUMNS:
-            raise RecordingError(
-                f"{source}: field 'columns.{name}': {name!r} is a standard column; set it directly"
-            )
-        if isinstance(value, bool) or not isinstance(value, str | int | float) or str(value) == "":
-            raise RecordingError(
-                f"{source}: field 'columns.{name}' must be a non-empty string or number, got {value!r}"
-            )
-        if any(ch in str(value) for ch in ',\n\r"'):
-            raise RecordingError(
-                f"{source}: field 'columns.{name}' must not contain commas, quotes or line breaks"
-            )
-
-
-def _is_finite_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _positive(meta: Mapping[str, Any], key: str, source: str) -> None:
-    if not _is_finite_number(meta[key]) or meta[key] <= 0:
-        raise RecordingError(
-            f"{source}: field {key!r} must be a positive number, got {meta[key]!r}"
-        )
+def validate_meta(meta: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """``meta`` checked against :class:`~gripnet.schemas.recording.RecordingMeta`, as the JSON
+    object written to ``meta.json``; errors name ``source`` and the field."""
+    return RecordingMeta.parse(meta, source, RecordingError).dump()
 
 
 def validate_frames(
@@ -277,8 +181,7 @@ def check_recording(recording: Recording, source: str) -> tuple[np.ndarray, dict
     """Validate ``recording`` for saving; return its frames as stored and its ``meta.json``."""
     frames = compact_frames(recording.frames)
     validate_frames(frames, recording.layout, source)
-    meta = recording.full_meta()
-    validate_meta(meta, source)
+    meta = validate_meta(recording.full_meta(), source)
     if recording.labels is not None:
         _check_labels(recording.labels, frames.shape[0], source)
     if recording.audio is not None and not recording.sample_rate:
@@ -321,7 +224,7 @@ def update_meta(folder: str | os.PathLike[str], updates: Mapping[str, Any]) -> d
             meta[key] = {**meta[key], **value}
         else:
             meta[key] = value
-    validate_meta(meta, str(path))
+    meta = validate_meta(meta, str(path))
     _write_json(path, meta)
     return meta
 
@@ -334,9 +237,7 @@ def read_meta(folder: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(folder) / META_FILE
     if not path.is_file():
         raise RecordingError(f"{path}: missing file (every recording folder needs {META_FILE})")
-    meta = read_json_object(path, RecordingError)
-    validate_meta(meta, str(path))
-    return meta
+    return RecordingMeta.read(path, RecordingError).dump()
 
 
 def load_recording(

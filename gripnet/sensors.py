@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.errors import LayoutError
+from gripnet.schemas.recording import LayoutModel
 
 UNITS = ("psi", "kPa", "MPa", "raw")
 
@@ -146,29 +147,25 @@ class SensorLayout:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "layout") -> SensorLayout:
+        """The layout a :class:`~gripnet.schemas.recording.LayoutModel` dict describes."""
+        m = LayoutModel.parse(d, source, LayoutError)
         try:
-            rows = d["mask"]
-            mask = np.array([[c == "1" for c in row] for row in rows], dtype=bool)
-            if any(len(r) != len(rows[0]) for r in rows) or any(set(r) - {"0", "1"} for r in rows):
-                raise LayoutError(f"{source}: field 'mask' must be equal-length strings of 0/1")
             layout = cls(
-                name=str(d.get("name", "custom")),
-                mask=mask,
-                regions={k: np.asarray(v, dtype=np.int64) for k, v in d.get("regions", {}).items()},
-                units=str(d.get("units", "psi")),
-                fps=float(d.get("fps", 100.0)),
+                name=m.name,
+                mask=np.array([[c == "1" for c in row] for row in m.mask], dtype=bool),
+                regions={k: np.asarray(v, dtype=np.int64) for k, v in m.regions.items()},
+                units=m.units,
+                fps=float(m.fps),
             )
-        except KeyError as exc:
-            raise LayoutError(f"{source}: missing field {exc.args[0]!r}") from None
         except (TypeError, ValueError) as exc:
             if isinstance(exc, LayoutError):
                 raise
             raise LayoutError(f"{source}: malformed layout ({exc})") from None
-        if "shape" in d and list(d["shape"]) != list(layout.shape):
+        if "shape" in m.model_fields_set and list(m.shape) != list(layout.shape):
             raise LayoutError(
-                f"{source}: field 'shape' {d['shape']} disagrees with the mask {list(layout.shape)}"
+                f"{source}: field 'shape' {m.shape} disagrees with the mask {list(layout.shape)}"
             )
-        if "mask_sha256" in d and d["mask_sha256"] != layout.mask_hash:
+        if "mask_sha256" in m.model_fields_set and m.mask_sha256 != layout.mask_hash:
             raise LayoutError(f"{source}: field 'mask_sha256' does not match the mask")
         return layout
 

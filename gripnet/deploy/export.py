@@ -63,6 +63,7 @@ from gripnet.evaluation.events import upper_bound
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
 from gripnet.models.classifier import GripClassifier, window_frames
 from gripnet.models.registry import model_spec
+from gripnet.schemas.synth import SYNTH_FILE, SynthFile
 
 WINNER_FILE = "winner.json"
 # Files written only when asked for (``gripnet export --format``): they need pickle
@@ -457,8 +458,8 @@ def export_model(
     check = _spans(index, val if val is not None and len(val) else train, span, 256)
     reference = clf.predict_proba(check[:, :: spec.stride])
     facts = _data_facts(index, recs, train)
-    synth_file = data_path / "synth.json"
-    synth = read_json_object(synth_file, ExportError) if synth_file.is_file() else None
+    synth_file = data_path / SYNTH_FILE
+    synth = SynthFile.read(synth_file, ExportError).dump() if synth_file.is_file() else None
     out = Path(out)
     with publish(out, versioned=versioned) as tmp:
         extra: dict[str, Any] = {}

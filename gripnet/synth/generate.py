@@ -18,19 +18,18 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from gripnet.atomic import write_json_atomic
 from gripnet.catalog import OBJECTS, PAPER_SVM_ACCURACY_PCT
 from gripnet.data.manifest import MANIFEST_FILE, DatasetFolder
 from gripnet.errors import DatasetError
 from gripnet.progress import progress_bar
 from gripnet.recording import META_FILE, Recording
+from gripnet.schemas.synth import SYNTH_FILE, SynthFile
 from gripnet.sensors import SensorLayout, tekscan_4256e_52x46
 from gripnet.synth.handover import Glove, HandoverSpec, SensorModel, synth_recording
 from gripnet.synth.presets import PlannedRecording, Preset, get_preset
 from gripnet.synth.users import UserProfile, make_users
 
 GENERATOR_VERSION = "2"
-SYNTH_FILE = "synth.json"  # the generation's parameters, beside manifest.csv
 
 GLOVE_STREAM = 3
 RECORDING_STREAM = 2
@@ -223,7 +222,8 @@ def generate_dataset(
     users = make_users(seed, plan.n_users, with_voice=with_audio)
     glove = make_glove(seed, layout)
     ds = DatasetFolder.create(out, exist_ok=True)
-    write_json_atomic(out / SYNTH_FILE, _synth_info(plan, seed, snr_db, users, glove, with_audio))
+    info = _synth_info(plan, seed, snr_db, users, glove, with_audio)
+    SynthFile.build(info, str(out / SYNTH_FILE), DatasetError).write(out / SYNTH_FILE)
     for cell in _wrap_progress(progress, f"synth {plan.name}")(list(plan.recordings)):
         rec = make_recording(
             plan, cell, seed, users=users, glove=glove, snr_db=snr_db, with_audio=with_audio

@@ -20,17 +20,14 @@ nor ``latest`` can point outside the registry. The registry folder defaults to `
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from gripnet.atomic import write_json_atomic
 from gripnet.errors import GripnetError
+from gripnet.schemas.worker import WORKER_FILE, WorkerFile
 
-WORKER_FILE = "worker.json"
 LATEST = "latest"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 _VERSION = re.compile(r"^v([1-9][0-9]*)$")
@@ -78,8 +75,8 @@ class Worker:
     def report_dir(self) -> Path:
         return self.folder / "report"
 
-    def info(self) -> dict[str, Any]:
-        return json.loads((self.folder / WORKER_FILE).read_text(encoding="utf-8"))
+    def info(self) -> WorkerFile:
+        return WorkerFile.read(self.folder / WORKER_FILE, WorkerError)
 
     def versions(self) -> list[str]:
         """Exported versions, oldest first (``v1``, ``v2``, ...)."""
@@ -152,7 +149,8 @@ class Registry:
 
         DatasetFolder.create(folder / "dataset", exist_ok=True)
         created = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-        write_json_atomic(folder / WORKER_FILE, {"name": name, "created": created})
+        path = folder / WORKER_FILE
+        WorkerFile.build({"name": name, "created": created}, str(path), WorkerError).write(path)
         return Worker(name, folder)
 
     def get(self, name: str) -> Worker:
