@@ -44,18 +44,15 @@ from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
-from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex, sha256_json
 from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import SplitError
 from gripnet.recording import UNKNOWN
-
-SPLIT_FORMAT = "gripnet.split"
-SPLIT_VERSION = 1
+from gripnet.schemas.split import SPLIT_FORMAT, SPLIT_VERSION, SplitFile, SplitKind
 
 FRAME_KINDS = ("known", "known_blocked")
 # kind -> (held-out column, default ``within`` columns)
@@ -68,6 +65,8 @@ LEAVE_ONE_OUT: dict[str, tuple[str, tuple[str, ...]]] = {
 # ``group``: leave one value of any manifest column out (``column=``: object, session, ...).
 GROUP_KIND = "group"
 SPLIT_KINDS = (*FRAME_KINDS, *LEAVE_ONE_OUT, GROUP_KIND)
+if get_args(SplitKind) != SPLIT_KINDS:  # the split file schema spells the kinds out
+    raise ImportError("gripnet.data.splits: SPLIT_KINDS and the split file schema disagree")
 GROUP_COLUMNS = tuple(c for c in RECORDING_COLUMNS if c != "recording")
 
 
@@ -285,61 +284,31 @@ class Split:
         return {**self.content(), "hash": self.hash}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], source: str = "split") -> Split:
-        """Parse (and check the shape of) a split dict; the hash is checked by the caller."""
-        try:
-            if d.get("format") != SPLIT_FORMAT:
-                raise SplitError(
-                    f"{source}: not a gripnet split file (field 'format' is {d.get('format')!r})"
-                )
-            if d.get("version") != SPLIT_VERSION:
-                raise SplitError(
-                    f"{source}: split format version {d.get('version')!r} is not supported "
-                    f"(this gripnet reads version {SPLIT_VERSION}); recompute the split"
-                )
-            kind = d["kind"]
-            if kind not in SPLIT_KINDS:
-                raise SplitError(f"{source}: unknown split kind {kind!r}")
-            folds = tuple(
+    def from_file(cls, m: SplitFile) -> Split:
+        """The split a checked split file holds (its hash is checked by the caller)."""
+        return cls(
+            kind=m.kind,
+            seed=m.seed,
+            params=dict(m.params),
+            dataset=m.dataset.model_dump(exclude_unset=True),
+            folds=tuple(
                 Fold(
-                    index=int(f["index"]),
-                    name=str(f["name"]),
-                    held_out=f.get("held_out"),
-                    within=dict(f.get("within") or {}),
-                    train=tuple(f.get("train") or ()),
-                    test=tuple(f.get("test") or ()),
+                    index=f.index,
+                    name=f.name,
+                    held_out=f.held_out,
+                    within=dict(f.within or {}),
+                    train=tuple(f.train or ()),
+                    test=tuple(f.test or ()),
                 )
-                for f in d["folds"]
-            )
-            skipped = tuple(
-                Skipped(dict(s["group"]), tuple(s["recordings"]), str(s["reason"]))
-                for s in d["skipped"]
-            )
-            recs = {
-                str(k): RecordingCodes(
-                    int(v["n_frames"]), int(v.get("offset", 0)), str(v.get("codes", ""))
-                )
-                for k, v in d["recordings"].items()
-            }
-            split = cls(
-                kind=kind,
-                seed=d["seed"],
-                params=dict(d["params"]),
-                dataset=dict(d["dataset"]),
-                folds=folds,
-                skipped=skipped,
-                recordings=recs,
-                hash=str(d.get("hash", "")),
-            )
-        except KeyError as exc:
-            raise SplitError(f"{source}: missing field {exc.args[0]!r}") from None
-        except (TypeError, ValueError, AttributeError) as exc:
-            if isinstance(exc, SplitError):
-                raise
-            raise SplitError(f"{source}: malformed split file ({exc})") from None
-        if [f.index for f in folds] != list(range(len(folds))):
-            raise SplitError(f"{source}: fold indices must be 0..{len(folds) - 1} in order")
-        return split
+                for f in m.folds
+            ),
+            skipped=tuple(Skipped(dict(s.group), tuple(s.recordings), s.reason) for s in m.skipped),
+            recordings={
+                k: RecordingCodes(v.n_frames, v.offset or 0, v.codes or "")
+                for k, v in m.recordings.items()
+            },
+            hash=m.hash or "",
+        )
 
     def compute_hash(self) -> str:
         return sha256_json(self.content())
@@ -656,7 +625,7 @@ def save_split(split: Split, path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     if split.hash != split.compute_hash():
         raise SplitError("split hash does not match its content; build splits with make_split")
-    write_json_atomic(path, split.to_dict(), indent=1, sort_keys=True)
+    SplitFile.build(split.to_dict(), str(path), SplitError).write(path, indent=1, sort_keys=True)
     return path
 
 
@@ -682,8 +651,7 @@ def load_split(path: str | os.PathLike[str], index: DatasetIndex | None = None) 
         raise SplitError(
             f"{path}: split file does not exist; make one with `gripnet split DATASET --kind KIND`"
         )
-    data = read_json_object(path, SplitError)
-    split = Split.from_dict(data, str(path))
+    split = Split.from_file(SplitFile.read(path, SplitError))
     actual = split.compute_hash()
     if not split.hash:
         raise SplitError(f"{path}: missing field 'hash'")

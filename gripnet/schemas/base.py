@@ -175,5 +175,6 @@ def describe(exc: ValidationError) -> str:
             if _expected(e) not in texts:
                 texts.append(_expected(e))
         text = " or ".join(texts)
-    where = f"field {loc!r}" if loc else "the file"
-    return f"{where} {text}, got {_short(same[0].get('input'))}"
+    if not loc:  # a check of the whole file: its message says what is wrong
+        return text
+    return f"field {loc!r} {text}, got {_short(same[0].get('input'))}"

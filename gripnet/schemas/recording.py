@@ -133,6 +133,7 @@ class RecordingMeta(FileModel):
     schema_name = "recording_meta"
 
     user: NonEmpty
+    imported_user: Str | None = Field(None)  # who it was before a worker's enrolment took it
     object: NonEmpty
     mass_kg: Positive | None
     location: Int = Field(ge=0)
