@@ -28,6 +28,7 @@ import numpy as np
 from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
 from gripnet.control.policy import PolicyConfig
 from gripnet.data.datasets import Samples, fold_samples, select_samples
+from gripnet.errors import GripnetError
 from gripnet.evaluation.calibration import CalibrationConfig
 from gripnet.evaluation.events import event_summary
 from gripnet.evaluation.metrics import METRIC_NAMES, capped_threshold, classification_metrics
@@ -44,10 +45,10 @@ from gripnet.replays import (
     replay_probs,
     side_ids,
 )
+from gripnet.schemas.metrics import AT_05, EVENTS_AT_05, METRICS_FILE, RELEASE_AT_05, MetricsFile
 
 log = logging.getLogger(__name__)
 
-METRICS_FILE = "metrics.json"
 PREDICTIONS_FILE = "predictions.csv"
 
 
@@ -129,13 +130,13 @@ def _evaluate_fold(
     infer_s = time.perf_counter() - t0
     y = test.labels(index)
     res: dict[str, Any] = {
-        "at_0.5": classification_metrics(y, p, 0.5),
+        AT_05: classification_metrics(y, p, 0.5),
         "capped": classification_metrics(y, p, threshold),
         "inference_ms_per_frame": 1000.0 * infer_s / max(1, len(test)),
     }
     res["per_user"] = {
         str(u): {
-            "at_0.5": classification_metrics(y[users == u], p[users == u], 0.5),
+            AT_05: classification_metrics(y[users == u], p[users == u], 0.5),
             "capped": classification_metrics(y[users == u], p[users == u], threshold),
         }
         for u in np.unique(users)
@@ -149,7 +150,7 @@ def _evaluate_fold(
             continue
         times, probs = replay_probs(clf, index, rec_pos, policy.period_s)
         replays = {}
-        for name, t in (("capped", threshold), ("at_0.5", 0.5)):
+        for name, t in (("capped", threshold), (AT_05, 0.5)):
             replays[name] = replay_release(
                 times,
                 probs,
@@ -166,7 +167,7 @@ def _evaluate_fold(
                 "threshold": threshold,
                 "ready_s": ho.ready_s,
                 **asdict(replays["capped"]),
-                "at_0.5": asdict(replays["at_0.5"]),
+                AT_05: asdict(replays[AT_05]),
             }
         )
     return res, p, release
@@ -410,7 +411,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             **{k: v for k, v in info.items() if k in ("epochs", "best_val_loss", "stopped_early")},
             **res,
             "release": _release_summary(rel),
-            "release_at_0.5": _release_summary([r["at_0.5"] for r in rel]),
+            RELEASE_AT_05: _release_summary([r[AT_05] for r in rel]),
             "events": event_summary(rel),
             "excluded_from_timing": excluded,
         }
@@ -422,7 +423,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
         pred_rows += list(
             zip([f] * len(test), ids, np.round(times, 4), y, np.round(p, 5), strict=True)
         )
-        tb.scalars(f"{spec.name}/{split.kind}/at_0.5", res["at_0.5"], f)
+        tb.scalars(f"{spec.name}/{split.kind}/{AT_05}", res[AT_05], f)
         tb.scalars(f"{spec.name}/{split.kind}/capped", res["capped"], f)
         tb.confusion(f"{spec.name}/{split.kind}/confusion", y, p, 0.5, f)
         if cfg.get("save_models"):
@@ -432,7 +433,8 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
     _write_predictions(out / PREDICTIONS_FILE, pred_rows)
     write_json_atomic(out / "release_timing.json", json_safe(release_rows))
     write_json_atomic(out / "calibration.json", json_safe(calibration_rows))
-    write_json_atomic(out / METRICS_FILE, json_safe(metrics))
+    checked = MetricsFile.build(json_safe(metrics), str(out / METRICS_FILE), GripnetError)
+    checked.write(out / METRICS_FILE)
     from omegaconf import OmegaConf
 
     write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
@@ -450,7 +452,7 @@ def _aggregate(
     agg: dict[str, Any] = {}
     std: dict[str, Any] = {}
     for name in METRIC_NAMES:
-        agg[name], std[name] = _nanstats([f["at_0.5"][name] for f in folds])
+        agg[name], std[name] = _nanstats([f[AT_05][name] for f in folds])
     capped = {name: _nanstats([f["capped"][name] for f in folds])[0] for name in METRIC_NAMES}
     capped["threshold"] = _nanstats([f["threshold_capped"] for f in folds])[0]
     agg["capped"] = capped
@@ -459,22 +461,20 @@ def _aggregate(
     agg["train_time_s_per_fold"] = _nanstats([f["train_time_s"] for f in folds])[0]
     agg["inference_ms_per_frame"] = _nanstats([f["inference_ms_per_frame"] for f in folds])[0]
     agg["release"] = _release_summary(release)
-    agg["release_at_0.5"] = _release_summary([r["at_0.5"] for r in release])
+    agg[RELEASE_AT_05] = _release_summary([r[AT_05] for r in release])
     cap = float(cfg.eval.max_early_release)
     # What the safety gate judges: one outcome per test handover, pooled over the folds.
     agg["events"] = event_summary(release, cap=cap)
     agg["events"]["excluded"] = sum(len(f.get("excluded_from_timing", ())) for f in folds)
-    agg["events_at_0.5"] = event_summary(
-        [r["at_0.5"] | {"fold": r["fold"], "fold_name": r.get("fold_name")} for r in release],
+    agg[EVENTS_AT_05] = event_summary(
+        [r[AT_05] | {"fold": r["fold"], "fold_name": r.get("fold_name")} for r in release],
         cap=cap,
     )
     agg["calibration_time_s"] = float(sum(f.get("calibration_time_s", 0.0) for f in folds))
     per_user: dict[str, Any] = {}
     for u in sorted({u for f in folds for u in f["per_user"]}):
         per_user[u] = {
-            name: _nanstats(
-                [f["per_user"][u]["at_0.5"][name] for f in folds if u in f["per_user"]]
-            )[0]
+            name: _nanstats([f["per_user"][u][AT_05][name] for f in folds if u in f["per_user"]])[0]
             for name in METRIC_NAMES
         }
         per_user[u]["release"] = _release_summary([r for r in release if r["user"] == u])

@@ -28,8 +28,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from gripnet.evaluation.events import passes_gate, upper_bound
+from gripnet.schemas.metrics import AT_05
 
-ACCURACIES = ("capped", "at_0.5")
+ACCURACIES = ("capped", AT_05)
 #: Every trial that fails the gate scores below this; every passing one at or above 0.
 FAIL_BELOW = -1.0
 #: The score of a trial with nothing that shows the cap is met.

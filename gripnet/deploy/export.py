@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import json_safe, read_json_object, write_json_atomic
+from gripnet.atomic import json_safe
 from gripnet.data.datasets import Samples, select_samples
 from gripnet.data.index import DatasetIndex
 from gripnet.deploy.artifacts import (
@@ -63,9 +63,11 @@ from gripnet.evaluation.events import upper_bound
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
 from gripnet.models.classifier import GripClassifier, window_frames
 from gripnet.models.registry import model_spec
+from gripnet.schemas.export import ExportManifest
+from gripnet.schemas.metrics import AT_05, CAPPED, METRICS_FILE, MetricsFile
 from gripnet.schemas.synth import SYNTH_FILE, SynthFile
+from gripnet.schemas.winner import WINNER_FILE, WinnerFile
 
-WINNER_FILE = "winner.json"
 # Files written only when asked for (``gripnet export --format``): they need pickle
 # (joblib) or a trusted-types list (skops) to load, so they are never the default.
 OPTIONAL_FORMATS = ("skops", "joblib")
@@ -102,27 +104,27 @@ def resolve_run(source: str | os.PathLike[str]) -> tuple[Path, dict[str, Any] | 
         raise ExportError(f"{src}: not a folder (expected a sweep folder or a run folder)")
     found = winner_file(src)
     if found is not None:
-        record = read_json_object(found, ExportError)
-        winner = record.get("winner")
-        if not winner:
+        checked = WinnerFile.read(found, ExportError)
+        record = checked.dump()
+        if checked.winner is None:
             raise ExportError(
-                f"{found}: names no winner ({record.get('reason') or 'no reason given'}); "
+                f"{found}: names no winner ({checked.reason or 'no reason given'}); "
                 "export a run folder of the sweep by name to deploy a model anyway"
             )
-        if not isinstance(winner, dict) or not winner.get("run_dir"):
-            raise ExportError(f"{found}: field 'winner' must name the winner's 'run_dir'")
-        run = Path(winner["run_dir"])
+        if not checked.winner.run_dir:
+            raise ExportError(f"{found}: field 'winner.run_dir' must name the winner's run")
+        run = Path(checked.winner.run_dir)
         if not run.is_absolute() and not run.is_dir():
             run = src / run.name
         if not run.is_dir():
             raise ExportError(
-                f"{found}: the winner's run folder {winner['run_dir']} does not exist (was the "
+                f"{found}: the winner's run folder {checked.winner.run_dir} does not exist (was the "
                 "sweep moved? run `gripnet report` on it again)"
             )
         return run, record
-    if (src / "config.yaml").is_file() and (src / "metrics.json").is_file():
+    if (src / "config.yaml").is_file() and (src / METRICS_FILE).is_file():
         return src, None
-    if any((c / "metrics.json").is_file() for c in src.iterdir() if c.is_dir()):
+    if any((c / METRICS_FILE).is_file() for c in src.iterdir() if c.is_dir()):
         raise ExportError(
             f"{src}: a sweep without {REPORT_DIR}/{WINNER_FILE}; run `gripnet report {src}` "
             "first, or name one of its run folders"
@@ -383,7 +385,7 @@ def export_model(
     if not cfg_path.is_file():
         raise ExportError(f"{cfg_path}: not found (the run to export has no resolved config)")
     cfg = OmegaConf.load(cfg_path)
-    metrics = read_json_object(run / "metrics.json", ExportError)
+    metrics = MetricsFile.read(run / METRICS_FILE, ExportError).dump()
     spec = model_spec(cfg.model)
     if formats and spec.kind != "sklearn":
         raise ExportError(
@@ -444,8 +446,8 @@ def export_model(
         chosen_on = "the validation recordings' frames, with this model"
         validation |= {
             "n_samples": len(val),
-            "at_0.5": classification_metrics(yv, pv, 0.5),
-            "capped": classification_metrics(yv, pv, threshold),
+            AT_05: classification_metrics(yv, pv, 0.5),
+            CAPPED: classification_metrics(yv, pv, threshold),
         }
     else:
         threshold = 0.5
@@ -531,7 +533,9 @@ def export_model(
             "versions": library_versions(),
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         }
-        write_json_atomic(tmp / MANIFEST_FILE, json_safe(manifest))
+        ExportManifest.build(json_safe(manifest), str(tmp / MANIFEST_FILE), ExportError).write(
+            tmp / MANIFEST_FILE
+        )
         _verify(tmp, manifest, index, reference, check)
         write_model_card(tmp, manifest, metrics)
     return Exported(out, manifest, clf)

@@ -17,37 +17,18 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from gripnet.atomic import read_json_object
 from gripnet.errors import ModelLoadError
 
-MANIFEST_FILE = "manifest.json"
-FORMAT = "gripnet-model/1"
+# The manifest's names, defined with its schema and named here too, where the export and
+# loader code has always found them.
+from gripnet.schemas.export import FILE_NAMES as FILE_NAMES
+from gripnet.schemas.export import FORMAT as FORMAT
+from gripnet.schemas.export import MANIFEST_FILE, ExportManifest
+
 CLASS_NAMES = ("hold", "release")
-# file format name -> file name inside an export folder
-FILE_NAMES = {
-    "joblib": "model.joblib",
-    "torchscript": "model.ts",
-    "torch.export": "model.pt2",
-    "onnx": "model.onnx",
-    "npz": "model.npz",
-    "skops": "model.skops",
-}
 # Formats that deserialise through Python's pickle (or may run code on loading): never a
 # manifest's default_format.
 PICKLE_FORMATS = ("joblib",)
-REQUIRED_KEYS = (
-    "format",
-    "model",
-    "files",
-    "default_format",
-    "layout",
-    "window",
-    "threshold",
-    "class_names",
-    "training_data",
-    "versions",
-    "created",
-)
 
 
 def sha256_file(path: str | os.PathLike[str], chunk: int = 1 << 20) -> str:
@@ -179,32 +160,4 @@ def read_manifest(folder: str | os.PathLike[str]) -> dict[str, Any]:
     path = Path(folder) / MANIFEST_FILE
     if not path.is_file():
         raise ModelLoadError(f"{path}: not found (is {folder} a gripnet export folder?)")
-    manifest = read_json_object(path, ModelLoadError)
-    missing = [k for k in REQUIRED_KEYS if k not in manifest]
-    if missing:
-        raise ModelLoadError(f"{path}: missing field(s) {', '.join(missing)}")
-    if manifest["format"] != FORMAT:
-        raise ModelLoadError(
-            f"{path}: field 'format' is {manifest['format']!r}, expected {FORMAT!r}"
-        )
-    files = manifest["files"]
-    if not isinstance(files, dict) or not files:
-        raise ModelLoadError(f"{path}: field 'files' must name at least one model file")
-    for fmt, entry in files.items():
-        if fmt not in FILE_NAMES:
-            raise ModelLoadError(f"{path}: files.{fmt}: unknown format")
-        if not isinstance(entry, dict) or not {"file", "sha256"} <= set(entry):
-            raise ModelLoadError(f"{path}: files.{fmt} needs 'file' and 'sha256'")
-        if Path(entry["file"]).name != entry["file"]:
-            raise ModelLoadError(f"{path}: files.{fmt}.file must be a plain file name")
-    window = manifest["window"]
-    if not isinstance(window, dict) or not {"k", "stride", "span"} <= set(window):
-        raise ModelLoadError(f"{path}: field 'window' needs k, stride and span")
-    if "qualified" in manifest and not isinstance(manifest["qualified"], bool):
-        raise ModelLoadError(
-            f"{path}: field 'qualified' must be true or false, got {manifest['qualified']!r}"
-        )
-    thr = manifest["threshold"]
-    if not isinstance(thr, int | float) or thr != thr or thr < 0:
-        raise ModelLoadError(f"{path}: field 'threshold' must be a number >= 0, got {thr!r}")
-    return manifest
+    return ExportManifest.read(path, ModelLoadError).dump()

@@ -28,6 +28,7 @@ from gripnet.report.collect import (
     collect,
 )
 from gripnet.report.tables import ComparisonRow, comparison_rows, format_comparison
+from gripnet.schemas.metrics import AT_05
 
 __all__ = [
     "ReportError",
@@ -137,12 +138,12 @@ def build_report(
     for lab in labels:
         of = [r for r in sweep.runs if r.label == lab]
         user_tables.append(
-            (lab, tables.per_user_accuracy(of, "at_0.5"), tables.per_user_accuracy(of, "capped"))
+            (lab, tables.per_user_accuracy(of, AT_05), tables.per_user_accuracy(of, "capped"))
         )
     for r in sweep.runs:
         t = tables.release_timing_table(r, "capped")
         if t is not None:
-            timing_tables.append((r.label, t, tables.release_timing_table(r, "at_0.5")))
+            timing_tables.append((r.label, t, tables.release_timing_table(r, AT_05)))
 
     trace_run, caption = _trace_run(sweep, rows, win, split)
     traces_png = None

@@ -22,8 +22,8 @@ from typing import Any
 
 from gripnet.atomic import write_text_atomic  # noqa: F401  (re-exported for the report modules)
 from gripnet.errors import GripnetError
+from gripnet.schemas.metrics import METRICS_FILE, MetricsFile
 
-METRICS_FILE = "metrics.json"
 PREDICTIONS_FILE = "predictions.csv"
 RELEASE_TIMING_FILE = "release_timing.json"
 CONFIG_FILE = "config.yaml"
@@ -377,9 +377,7 @@ def collect(
                 MissingRun(rel, "no metrics.json (crashed or unfinished job)", _log_tail(folder))
             )
             continue
-        metrics = _read_json(path)
-        if not isinstance(metrics, dict) or "model" not in metrics or "split" not in metrics:
-            raise ReportError(f"{path}: not a gripnet-train metrics file (needs model and split)")
+        metrics = MetricsFile.read(path, ReportError).dump()
         overrides = _read_yaml(folder / ".hydra" / "overrides.yaml")
         config = _read_yaml(folder / CONFIG_FILE)
         runs.append(

@@ -21,6 +21,7 @@ import numpy as np
 from gripnet.atomic import savefig_atomic
 from gripnet.report.collect import Curve, ReportError, Run, split_sort_key
 from gripnet.report.tables import ComparisonRow, split_title
+from gripnet.schemas.metrics import AT_05
 
 ACCURACY_PNG = "accuracy_by_model_split.png"
 GUESS_RATIO_PNG = "guess_ratio.png"
@@ -240,7 +241,7 @@ def trace_data(run: Run, n: int = 4) -> tuple[list[Trace], list[str]]:
                 notes.append(f"{rec}: no events drawn ({exc})")
         else:
             notes.append(f"{run.rel}: the run does not name its dataset; no events drawn")
-        at05 = r.get("at_0.5")
+        at05 = r.get(AT_05)
         if not isinstance(at05, dict):
             at05 = {}
         order = np.argsort(np.asarray(d["time_s"]), kind="stable")

@@ -21,12 +21,13 @@ import numpy as np
 
 from gripnet.evaluation.events import event_outcome, event_summary, trials_to_certify
 from gripnet.report.collect import Run, split_sort_key, write_text_atomic
+from gripnet.schemas.metrics import AT_05
 
 #: Outcomes of a replayed release (gripnet.evaluation.timing.OUTCOMES), in table order.
 OUTCOMES = ("unsafe_early", "safe_early", "on_time", "late", "never")
 
 #: Operating points a run reports: the fixed 0.5 threshold and the capped one chosen on validation.
-THRESHOLDS = ("at_0.5", "capped")
+THRESHOLDS = (AT_05, "capped")
 
 
 def mean_std(values: Iterable[Any]) -> tuple[float, float]:
@@ -234,14 +235,14 @@ def comparison_row(run: Run) -> ComparisonRow:
         model=run.model,
         split=run.split,
         n_folds=len(folds),
-        accuracy=s["at_0.5", "accuracy"][0],
-        accuracy_std=s["at_0.5", "accuracy"][1],
-        early_release_rate=s["at_0.5", "early_release_rate"][0],
-        early_release_rate_std=s["at_0.5", "early_release_rate"][1],
-        no_release_rate=s["at_0.5", "no_release_rate"][0],
-        no_release_rate_std=s["at_0.5", "no_release_rate"][1],
-        balanced_accuracy=s["at_0.5", "balanced_accuracy"][0],
-        roc_auc=s["at_0.5", "roc_auc"][0],
+        accuracy=s[AT_05, "accuracy"][0],
+        accuracy_std=s[AT_05, "accuracy"][1],
+        early_release_rate=s[AT_05, "early_release_rate"][0],
+        early_release_rate_std=s[AT_05, "early_release_rate"][1],
+        no_release_rate=s[AT_05, "no_release_rate"][0],
+        no_release_rate_std=s[AT_05, "no_release_rate"][1],
+        balanced_accuracy=s[AT_05, "balanced_accuracy"][0],
+        roc_auc=s[AT_05, "roc_auc"][0],
         accuracy_capped=s["capped", "accuracy"][0],
         accuracy_capped_std=s["capped", "accuracy"][1],
         early_release_rate_capped=s["capped", "early_release_rate"][0],
@@ -441,7 +442,7 @@ def _users(runs: Iterable[Run]) -> list[str]:
     return sorted({u for r in runs for f in r.folds for u in (f.get("per_user") or {})})
 
 
-def per_user_accuracy(runs: Sequence[Run], threshold: str = "at_0.5") -> Table:
+def per_user_accuracy(runs: Sequence[Run], threshold: str = AT_05) -> Table:
     """Table 4 style for one model: rows split kinds, columns users and their average.
 
     A user's cell is the mean, over the folds that tested that user, of the fold's accuracy on
@@ -461,7 +462,7 @@ def per_user_accuracy(runs: Sequence[Run], threshold: str = "at_0.5") -> Table:
         ]
         avg = mean_std(cells)[0]
         rows.append((run.split, (*cells, avg)))
-    point = "0.5" if threshold == "at_0.5" else "the capped threshold"
+    point = "0.5" if threshold == AT_05 else "the capped threshold"
     return Table(
         title=f"Accuracy per user at {point}",
         columns=(*users, "average"),

@@ -25,12 +25,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gripnet.atomic import write_json_atomic
 from gripnet.evaluation.events import GATES, not_yet_useful, passes_gate
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
-
-WINNER_FILE = "winner.json"
+from gripnet.schemas.metrics import AT_05
+from gripnet.schemas.winner import WINNER_FILE as WINNER_FILE
+from gripnet.schemas.winner import WinnerFile
 
 
 @dataclass(frozen=True)
@@ -70,9 +70,9 @@ RULES: dict[str, Rule] = {
         "mean test early-release rate at that threshold is <= {cap} %; ties go to the lower "
         "early-release rate, then the faster inference",
     ),
-    "at_0.5": Rule(
-        "at_0.5",
-        "at_0.5",
+    AT_05: Rule(
+        AT_05,
+        AT_05,
         "accuracy",
         "early_release_rate",
         "highest mean unseen-{split} test accuracy at the 0.5 threshold, among models whose "
@@ -257,8 +257,8 @@ def choose_winner(
                 "run_dir": row.run_dir,
                 "accuracy": _f(getattr(row, r.accuracy)),
                 "early_release_rate": _f(getattr(row, r.early_release)),
-                "accuracy_at_0.5": _f(row.accuracy),
-                "early_release_rate_at_0.5": _f(row.early_release_rate),
+                f"accuracy_{AT_05}": _f(row.accuracy),
+                f"early_release_rate_{AT_05}": _f(row.early_release_rate),
                 "accuracy_capped": _f(row.accuracy_capped),
                 "early_release_rate_capped": _f(row.early_release_rate_capped),
                 "unsafe_early_release_rate": _f(row.unsafe_early_rate),
@@ -294,5 +294,4 @@ def write_winner(record: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     """Write ``winner.json`` atomically (an exporter may be reading the previous one)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(path, record)
-    return path
+    return WinnerFile.build(record, str(path), ReportError).write(path)

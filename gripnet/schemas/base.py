@@ -98,7 +98,7 @@ class FileModel(Part):
 
     def dump(self) -> dict[str, Any]:
         """The JSON object: the keys that were given, in declaration order."""
-        return self.model_dump(mode="json", exclude_unset=True)
+        return self.model_dump(mode="json", exclude_unset=True, by_alias=True)
 
     def write(
         self, path: str | os.PathLike[str], *, indent: int = 2, sort_keys: bool = False

@@ -10,7 +10,6 @@ labels and command; and what to record next.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -19,8 +18,9 @@ import numpy as np
 
 from gripnet.atomic import write_text_atomic
 from gripnet.data.index import DatasetIndex
+from gripnet.schemas.metrics import METRICS_FILE, MetricsFile
 from gripnet.templates import render_template
-from gripnet.workers.registry import Worker
+from gripnet.workers.registry import Worker, WorkerError
 from gripnet.workers.train import last_summary, readiness
 
 # The recommended minimum wait is this percentile of the worker's waiting times: a wait they
@@ -81,7 +81,7 @@ def _traces(worker: Worker, index: DatasetIndex, out: Path) -> str:
 
 
 def _fold_rows(run_dir: Path, split: str) -> list[dict[str, Any]]:
-    m = json.loads((run_dir / "metrics.json").read_text(encoding="utf-8"))
+    m = MetricsFile.read(run_dir / METRICS_FILE, WorkerError).dump()
     rows = []
     for f in m["folds"]:
         c = f["capped"]

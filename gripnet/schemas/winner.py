@@ -1,0 +1,95 @@
+"""``winner.json`` of a reported sweep (``gripnet report``): the winner under a stated rule,
+or null with the reason, and every candidate with why it did or did not qualify.
+``gripnet export SWEEP`` reads ``winner.run_dir``.
+
+Only ``winner`` (null when none qualified) and the winner's ``run_dir`` are required: sweeps
+reported before the other fields existed, and hand-written records naming a run to export,
+still read.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from gripnet.schemas.base import Bool, FileModel, Int, Num, Part, Str
+from gripnet.schemas.metrics import AT_05, CAPPED
+
+WINNER_FILE = "winner.json"
+# A rate the report could not compute (no handover of that kind) is null.
+Rate = Num | None
+Threshold = Literal["capped"] | Num
+
+
+class EventsRecord(Part):
+    """Per-handover outcomes of a run, pooled over its test folds."""
+
+    n: Int | None
+    early: Int | None
+    early_rate: Rate
+    early_upper95: Rate
+    success_rate: Rate
+    late_rate: Rate
+    no_release_rate: Rate
+    worst_fold: Str | None
+    worst_fold_early_rate: Rate
+    worst_fold_n: Int | None
+    release_minus_ready_p50_s: Rate
+    trials_to_certify: Int | None
+
+
+class Winner(Part):
+    model: Str = Field(None)
+    label: Str = Field(None)
+    run_dir: Str
+    accuracy: Rate = Field(None)
+    accuracy_std: Rate = Field(None)
+    early_release_rate: Rate = Field(None)
+    early_release_rate_std: Rate = Field(None)
+    no_release_rate: Rate = Field(None)
+    threshold: Threshold = Field(None)
+    mean_capped_threshold: Rate = Field(None)
+    unsafe_early_release_rate: Rate = Field(None)
+    events: EventsRecord = Field(None)
+    n_folds: Int = Field(None)
+    split_hash: Str | None = Field(None)
+    models_saved: Bool = Field(None)
+    warning: Str = Field(None)
+    export_note: Str = Field(None)
+
+
+class Candidate(Part):
+    model_config = {"populate_by_name": True}
+
+    label: Str
+    model: Str
+    run_dir: Str
+    accuracy: Rate
+    early_release_rate: Rate
+    accuracy_at_05: Rate = Field(alias=f"accuracy_{AT_05}")
+    early_release_rate_at_05: Rate = Field(alias=f"early_release_rate_{AT_05}")
+    accuracy_capped: Rate = Field(alias=f"accuracy_{CAPPED}")
+    early_release_rate_capped: Rate = Field(alias=f"early_release_rate_{CAPPED}")
+    unsafe_early_release_rate: Rate
+    events: EventsRecord
+    inference_ms_per_frame: Rate
+    qualifies: Bool
+    why: Str
+
+
+class WinnerFile(FileModel):
+    schema_name = "winner"
+
+    rule: Str = Field(None)
+    rule_name: Str = Field(None)
+    gate: Str | None = Field(None)
+    split: Str = Field(None)
+    threshold: Threshold = Field(None)
+    cap: Num = Field(None)
+    winner: Winner | None
+    reason: Str | None = Field(None)  # why there is no winner
+    candidates: list[Candidate] = Field(None)
+    synthetic: Bool = Field(None)
+    sweep_dir: Str = Field(None)
+    schema_version: Literal[1] = 1
