@@ -18,6 +18,7 @@ from pydantic import (
     AfterValidator,
     BaseModel,
     ConfigDict,
+    Field,
     StrictBool,
     StrictFloat,
     StrictInt,
@@ -57,6 +58,13 @@ def _positive(value: float) -> float:
 Finite = Annotated[Num, AfterValidator(_finite)]
 NonNegative = Annotated[Finite, AfterValidator(_non_negative)]
 Positive = Annotated[Finite, AfterValidator(_positive)]
+
+
+def omitted(**kwargs: Any) -> Any:
+    """A field that a file may leave out: absent from the dump unless given, and null only
+    where its type allows null (unlike ``X | None = None``)."""
+    return Field(None, **kwargs)
+
 
 M = TypeVar("M", bound="FileModel")
 P = TypeVar("P", bound="Part")

@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator
 
-from gripnet.schemas.base import Bool, FileModel, Int, NonNegative, Num, Part, Str
+from gripnet.schemas.base import Bool, FileModel, Int, NonNegative, Num, Part, Str, omitted
 from gripnet.schemas.recording import LayoutModel
 from gripnet.schemas.synth import SynthFile
 
@@ -33,7 +33,7 @@ Block = dict[str, Any]
 class ModelFile(Part):
     file: Str
     sha256: Str
-    bytes: Int = Field(None)
+    bytes: Int = omitted()
 
     @field_validator("file")
     @classmethod
@@ -52,21 +52,21 @@ class ExportWindow(Part):
 class TrainingData(Part):
     """The data the exported model was fitted on (facts of the export's scope)."""
 
-    dataset: Str = Field(None)
-    worker: Str | None = Field(None)
-    index_hash: Str = Field(None)
-    frames_sha256: Str = Field(None)
-    n_recordings: Int = Field(None)
-    users: list[Str] = Field(None)
-    objects: dict[str, Block] = Field(None)
-    settings: list[Str] = Field(None)
-    n_frames: Int = Field(None)
-    n_train_samples: Int = Field(None)
-    time_subsample: Int = Field(None)
-    value_max: Num | None = Field(None)
-    contact_level: Num | None = Field(None)
-    synthetic: Bool = Field(None)
-    synth: SynthFile | None = Field(None)
+    dataset: Str = omitted()
+    worker: Str | None = omitted()
+    index_hash: Str = omitted()
+    frames_sha256: Str = omitted()
+    n_recordings: Int = omitted()
+    users: list[Str] = omitted()
+    objects: dict[str, Block] = omitted()
+    settings: list[Str] = omitted()
+    n_frames: Int = omitted()
+    n_train_samples: Int = omitted()
+    time_subsample: Int = omitted()
+    value_max: Num | None = omitted()
+    contact_level: Num | None = omitted()
+    synthetic: Bool = omitted()
+    synth: SynthFile | None = omitted()
 
 
 class ExportManifest(FileModel):
@@ -79,16 +79,16 @@ class ExportManifest(FileModel):
     layout: LayoutModel
     window: ExportWindow
     threshold: NonNegative
-    threshold_rule: Block = Field(None)
-    qualified: Bool = Field(None)
-    qualified_reason: Str = Field(None)
-    safety_gate: Block | None = Field(None)
-    policy: Block = Field(None)
+    threshold_rule: Block = omitted()
+    qualified: Bool = omitted()
+    qualified_reason: Str = omitted()
+    safety_gate: Block | None = omitted()
+    policy: Block = omitted()
     class_names: list[Str]
     training_data: TrainingData
-    split_hash: Str | None = Field(None)
-    selection: Block = Field(None)
-    validation: Block = Field(None)
+    split_hash: Str | None = omitted()
+    selection: Block = omitted()
+    validation: Block = omitted()
     versions: dict[str, Str]
     created: Str
     schema_version: Literal[1] = 1

@@ -11,9 +11,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import Field
-
-from gripnet.schemas.base import Bool, FileModel, Int, Num, Part, Str
+from gripnet.schemas.base import Bool, FileModel, Int, Num, Part, Str, omitted
 from gripnet.schemas.split import GroupValue, SkippedModel
 
 METRICS_FILE = "metrics.json"
@@ -41,25 +39,25 @@ class FoldRow(Part):
 
     fold: Int
     name: Str
-    held_out: GroupValue | None = Field(None)
-    n_train: Int = Field(None)
-    n_val: Int = Field(None)
-    n_test: Int = Field(None)
-    threshold_capped: Num | None = Field(None)
-    calibration: Block = Field(None)
-    calibration_time_s: Num | None = Field(None)
-    train_time_s: Num | None = Field(None)
-    epochs: Int | None = Field(None)
-    best_val_loss: Num | None = Field(None)
-    stopped_early: Bool | None = Field(None)
-    at_05: Block = Field(None, alias=AT_05)
-    capped: Block = Field(None)
-    inference_ms_per_frame: Num | None = Field(None)
-    per_user: dict[str, Block] = Field(None)
-    release: Block = Field(None)
-    release_at_05: Block = Field(None, alias=RELEASE_AT_05)
-    events: Block = Field(None)
-    excluded_from_timing: list[Str] = Field(None)
+    held_out: GroupValue | None = omitted()
+    n_train: Int = omitted()
+    n_val: Int = omitted()
+    n_test: Int = omitted()
+    threshold_capped: Num | None = omitted()
+    calibration: Block = omitted()
+    calibration_time_s: Num | None = omitted()
+    train_time_s: Num | None = omitted()
+    epochs: Int | None = omitted()
+    best_val_loss: Num | None = omitted()
+    stopped_early: Bool | None = omitted()
+    at_05: Block = omitted(alias=AT_05)
+    capped: Block = omitted()
+    inference_ms_per_frame: Num | None = omitted()
+    per_user: dict[str, Block] = omitted()
+    release: Block = omitted()
+    release_at_05: Block = omitted(alias=RELEASE_AT_05)
+    events: Block = omitted()
+    excluded_from_timing: list[Str] = omitted()
 
 
 class MetricsFile(FileModel):
@@ -67,24 +65,24 @@ class MetricsFile(FileModel):
     model_config = {"populate_by_name": True}
 
     model: Str
-    model_kind: Str = Field(None)
+    model_kind: Str = omitted()
     split: Str
-    split_hash: Str = Field(None)
-    dataset_hash: Str = Field(None)
-    dataset: Str = Field(None)
-    synthetic: Bool = Field(None)
-    seed: Int = Field(None)
-    window: Window = Field(None)
-    max_early_release: Num = Field(None)
-    gate: Str = Field(None)
-    policy: Block = Field(None)
-    eval: Block = Field(None)
-    fold_names: list[Str] = Field(None)
-    folds: list[FoldRow] = Field(None)
+    split_hash: Str = omitted()
+    dataset_hash: Str = omitted()
+    dataset: Str = omitted()
+    synthetic: Bool = omitted()
+    seed: Int = omitted()
+    window: Window = omitted()
+    max_early_release: Num = omitted()
+    gate: Str = omitted()
+    policy: Block = omitted()
+    eval: Block = omitted()
+    fold_names: list[Str] = omitted()
+    folds: list[FoldRow] = omitted()
     # Metric name -> mean over folds, and the blocks ``capped``, ``std``, ``release``,
     # ``events`` ... (RELEASE_AT_05, EVENTS_AT_05) beside them.
-    aggregate: Block = Field(None)
-    per_user: dict[str, Block] = Field(None)
-    skipped_groups: list[SkippedModel] = Field(None)
-    versions: dict[str, Str] = Field(None)
+    aggregate: Block = omitted()
+    per_user: dict[str, Block] = omitted()
+    skipped_groups: list[SkippedModel] = omitted()
+    versions: dict[str, Str] = omitted()
     schema_version: Literal[1] = 1

@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal, get_args
 from pydantic import AfterValidator, Field
 
 from gripnet.catalog import GESTURES, HAND_RELATIONS, ORIENTATIONS
-from gripnet.schemas.base import Bool, FileModel, Finite, Int, Part, Positive, Str
+from gripnet.schemas.base import Bool, FileModel, Finite, Int, Part, Positive, Str, omitted
 from gripnet.schemas.synth import Generator
 
 META_FILE = "meta.json"
@@ -65,10 +65,10 @@ class LayoutModel(Part):
     mask where present."""
 
     name: Str = "custom"
-    shape: list[Int] = Field(None)
+    shape: list[Int] = omitted()
     units: Str = "psi"
     fps: Positive = 100.0
-    mask_sha256: Str = Field(None)
+    mask_sha256: Str = omitted()
     mask: Annotated[list[Str], AfterValidator(_mask_rows)]
     regions: dict[str, list[Int]] = Field(default_factory=dict)
 
@@ -98,10 +98,10 @@ class Labeling(Part):
     """How the labeller labelled this recording; ``rule`` is a :class:`LabelRule` dict."""
 
     rule: dict[str, Any]
-    command_source: Str = Field(None)
-    keep_start_s: Finite = Field(None)
-    keep_end_s: Finite = Field(None)
-    detector_score: Finite = Field(None)
+    command_source: Str = omitted()
+    keep_start_s: Finite = omitted()
+    keep_end_s: Finite = omitted()
+    detector_score: Finite = omitted()
 
 
 def _non_empty(value: str) -> str:
@@ -133,35 +133,35 @@ class RecordingMeta(FileModel):
     schema_name = "recording_meta"
 
     user: NonEmpty
-    imported_user: Str | None = Field(None)  # who it was before a worker's enrolment took it
+    imported_user: Str | None = omitted()  # who it was before a worker's enrolment took it
     object: NonEmpty
     mass_kg: Positive | None
     location: Int = Field(ge=0)
     gesture: Gesture | None
     orientation: Orientation | None
     hand_relation: HandRelation | None
-    setting: Str = Field(None)
+    setting: Str = omitted()
     events: Events
-    command_s: Finite = Field(None)  # a manual command time given at import
-    columns: Annotated[dict[str, Any], AfterValidator(_columns)] = Field(None)
-    truth: Truth = Field(None)
-    synthetic: Bool = Field(None)
+    command_s: Finite = omitted()  # a manual command time given at import
+    columns: Annotated[dict[str, Any], AfterValidator(_columns)] = omitted()
+    truth: Truth = omitted()
+    synthetic: Bool = omitted()
     # The generator's own records of how it made the recording (forces, audio): documentation,
     # read only by the scripts that score the generator.
-    synth: dict[str, Any] = Field(None)
-    snr_db: Finite | None = Field(None)
-    audio_truth: dict[str, Any] = Field(None)
-    generator: Generator = Field(None)
+    synth: dict[str, Any] = omitted()
+    snr_db: Finite | None = omitted()
+    audio_truth: dict[str, Any] = omitted()
+    generator: Generator = omitted()
     # What an importer found in the source file (a Tekscan header, a rosbag topic), kept so
     # that an export can write the source back as it was.
-    tekscan_header: dict[str, Any] = Field(None)
-    tekscan_source: dict[str, Any] = Field(None)
-    rosbag: dict[str, Any] = Field(None)
-    mirrored: Str = Field(None)
-    audio_offset_s: Finite = Field(None)
+    tekscan_header: dict[str, Any] = omitted()
+    tekscan_source: dict[str, Any] = omitted()
+    rosbag: dict[str, Any] = omitted()
+    mirrored: Str = omitted()
+    audio_offset_s: Finite = omitted()
     schema_version: Literal[1] = 1
     fps: Positive
-    n_frames: Int = Field(None, ge=0)
+    n_frames: Int = omitted(ge=0)
     layout: LayoutModel
-    audio: AudioRef = Field(None)
-    labeling: Labeling = Field(None)
+    audio: AudioRef = omitted()
+    labeling: Labeling = omitted()

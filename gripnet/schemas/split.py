@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
-from gripnet.schemas.base import FileModel, Int, Num, Part, Str
+from gripnet.schemas.base import FileModel, Int, Num, Part, Str, omitted
 
 SPLIT_FORMAT = "gripnet.split"
 SPLIT_VERSION = 1
@@ -25,10 +25,10 @@ class FoldModel(Part):
 
     index: Int
     name: Str
-    held_out: GroupValue | None = Field(None)
-    within: dict[str, GroupValue] = Field(None)
-    train: list[Str] = Field(None)
-    test: list[Str] = Field(None)
+    held_out: GroupValue | None = omitted()
+    within: dict[str, GroupValue] = omitted()
+    train: list[Str] = omitted()
+    test: list[Str] = omitted()
 
 
 class SkippedModel(Part):
@@ -42,18 +42,18 @@ class RecordingCodesModel(Part):
     from ``offset`` on (``0-9a-z``, ``-`` for none)."""
 
     n_frames: Int = Field(ge=0)
-    offset: Int = Field(None, ge=0)
-    codes: Str = Field(None, pattern=r"^[0-9a-z-]*$")
+    offset: Int = omitted(ge=0)
+    codes: Str = omitted(pattern=r"^[0-9a-z-]*$")
 
 
 class SplitDataset(Part):
     """The dataset the split was made for (its content hash) and its sensor facts."""
 
     hash: Str
-    fps: Num = Field(None)
-    layout: Str = Field(None)
-    mask_sha256: Str = Field(None)
-    n_recordings: Int = Field(None)
+    fps: Num = omitted()
+    layout: Str = omitted()
+    mask_sha256: Str = omitted()
+    n_recordings: Int = omitted()
 
 
 class SplitFile(FileModel):
@@ -70,7 +70,7 @@ class SplitFile(FileModel):
     folds: list[FoldModel]
     skipped: list[SkippedModel]
     recordings: dict[str, RecordingCodesModel]
-    hash: Str = Field(None)
+    hash: Str = omitted()
     schema_version: Literal[1] = 1
 
     @model_validator(mode="before")

@@ -9,11 +9,11 @@ still read.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field
 
-from gripnet.schemas.base import Bool, FileModel, Int, Num, Part, Str
+from gripnet.schemas.base import Bool, FileModel, Int, Num, Part, Str, omitted
 from gripnet.schemas.metrics import AT_05, CAPPED
 
 WINNER_FILE = "winner.json"
@@ -40,23 +40,23 @@ class EventsRecord(Part):
 
 
 class Winner(Part):
-    model: Str = Field(None)
-    label: Str = Field(None)
+    model: Str = omitted()
+    label: Str = omitted()
     run_dir: Str
-    accuracy: Rate = Field(None)
-    accuracy_std: Rate = Field(None)
-    early_release_rate: Rate = Field(None)
-    early_release_rate_std: Rate = Field(None)
-    no_release_rate: Rate = Field(None)
-    threshold: Threshold = Field(None)
-    mean_capped_threshold: Rate = Field(None)
-    unsafe_early_release_rate: Rate = Field(None)
-    events: EventsRecord = Field(None)
-    n_folds: Int = Field(None)
-    split_hash: Str | None = Field(None)
-    models_saved: Bool = Field(None)
-    warning: Str = Field(None)
-    export_note: Str = Field(None)
+    accuracy: Rate = omitted()
+    accuracy_std: Rate = omitted()
+    early_release_rate: Rate = omitted()
+    early_release_rate_std: Rate = omitted()
+    no_release_rate: Rate = omitted()
+    threshold: Threshold = omitted()
+    mean_capped_threshold: Rate = omitted()
+    unsafe_early_release_rate: Rate = omitted()
+    events: EventsRecord = omitted()
+    n_folds: Int = omitted()
+    split_hash: Str | None = omitted()
+    models_saved: Bool = omitted()
+    warning: Str = omitted()
+    export_note: Str = omitted()
 
 
 class Candidate(Part):
@@ -67,10 +67,10 @@ class Candidate(Part):
     run_dir: Str
     accuracy: Rate
     early_release_rate: Rate
-    accuracy_at_05: Rate = Field(alias=f"accuracy_{AT_05}")
-    early_release_rate_at_05: Rate = Field(alias=f"early_release_rate_{AT_05}")
-    accuracy_capped: Rate = Field(alias=f"accuracy_{CAPPED}")
-    early_release_rate_capped: Rate = Field(alias=f"early_release_rate_{CAPPED}")
+    accuracy_at_05: Annotated[Rate, Field(alias=f"accuracy_{AT_05}")]
+    early_release_rate_at_05: Annotated[Rate, Field(alias=f"early_release_rate_{AT_05}")]
+    accuracy_capped: Annotated[Rate, Field(alias=f"accuracy_{CAPPED}")]
+    early_release_rate_capped: Annotated[Rate, Field(alias=f"early_release_rate_{CAPPED}")]
     unsafe_early_release_rate: Rate
     events: EventsRecord
     inference_ms_per_frame: Rate
@@ -81,15 +81,15 @@ class Candidate(Part):
 class WinnerFile(FileModel):
     schema_name = "winner"
 
-    rule: Str = Field(None)
-    rule_name: Str = Field(None)
-    gate: Str | None = Field(None)
-    split: Str = Field(None)
-    threshold: Threshold = Field(None)
-    cap: Num = Field(None)
+    rule: Str = omitted()
+    rule_name: Str = omitted()
+    gate: Str | None = omitted()
+    split: Str = omitted()
+    threshold: Threshold = omitted()
+    cap: Num = omitted()
     winner: Winner | None
-    reason: Str | None = Field(None)  # why there is no winner
-    candidates: list[Candidate] = Field(None)
-    synthetic: Bool = Field(None)
-    sweep_dir: Str = Field(None)
+    reason: Str | None = omitted()  # why there is no winner
+    candidates: list[Candidate] = omitted()
+    synthetic: Bool = omitted()
+    sweep_dir: Str = omitted()
     schema_version: Literal[1] = 1
