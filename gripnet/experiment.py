@@ -435,6 +435,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
     write_json_atomic(out / "calibration.json", json_safe(calibration_rows))
     checked = MetricsFile.build(json_safe(metrics), str(out / METRICS_FILE), GripnetError)
     checked.write(out / METRICS_FILE)
+    metrics["schema_version"] = checked.schema_version  # what the run returns is what it wrote
     from omegaconf import OmegaConf
 
     write_text_atomic(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
