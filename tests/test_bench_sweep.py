@@ -1,0 +1,84 @@
+"""scripts/bench_sweep.py: the previous code path it switches on, the comparison of run
+folders, and one job through both paths (slow)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    sys.path.insert(0, str(SCRIPTS))
+    spec = importlib.util.spec_from_file_location("bench_sweep", SCRIPTS / "bench_sweep.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["bench_sweep"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_previous_window_path_builds_the_same_windows(bench, labelled_index):
+    from gripnet.models.classifier import window_frames
+
+    n = labelled_index.recordings[0].n_frames
+    frames = np.r_[0, 2, np.arange(5, n, 7)]
+    for k, stride in ((1, 1), (3, 2), (6, 5)):
+        np.testing.assert_array_equal(
+            bench._previous_window_frames(labelled_index, 0, frames, k, stride),
+            window_frames(labelled_index, 0, frames, k, stride),
+        )
+
+
+def _run(folder: Path, *, p: float, seconds: float) -> Path:
+    folder.mkdir(parents=True)
+    (folder / "predictions.csv").write_text(f"fold,recording,time_s,label,p_release\n0,r,0.0,0,{p}\n")
+    (folder / "calibration.json").write_text("[]")
+    (folder / "release_timing.json").write_text("[]")
+    metrics = {
+        "model": "svm",
+        "folds": [{"fold": 0, "train_time_s": seconds, "capped": {"accuracy": 0.5}}],
+        "aggregate": {"train_time_s": seconds, "calibration_time_s": 2 * seconds},
+    }
+    (folder / "metrics.json").write_text(json.dumps(metrics))
+    return folder
+
+
+def test_runs_that_differ_only_in_wall_clock_fields_are_the_same(bench, tmp_path):
+    a = _run(tmp_path / "a", p=0.25, seconds=1.0)
+    assert bench.compare_runs(a, _run(tmp_path / "b", p=0.25, seconds=7.0)) == []
+    c = _run(tmp_path / "c", p=0.26, seconds=1.0)
+    assert bench.compare_runs(a, c) == ["predictions.csv"]
+    metrics = json.loads((c / "metrics.json").read_text())
+    metrics["folds"][0]["capped"]["accuracy"] = 0.75
+    (c / "metrics.json").write_text(json.dumps(metrics))
+    (c / "predictions.csv").write_bytes((a / "predictions.csv").read_bytes())
+    assert bench.compare_runs(a, c) == ["metrics.json (folds)"]
+
+
+@pytest.mark.slow
+def test_one_job_through_both_code_paths_gives_the_same_files(bench, labelled_dataset, tmp_path):
+    rc = bench.main(
+        [
+            "--data",
+            str(labelled_dataset),
+            "--models",
+            "pressure_sum",
+            "--splits",
+            "location",
+            "--folds",
+            "1",
+            "--out",
+            str(tmp_path / "bench"),
+            "model.window.stride=5",  # the fixture's 4 s recordings at 20 Hz
+        ]
+    )
+    assert rc == 0
+    for path in ("previous", "current"):
+        assert (tmp_path / "bench" / path / "pressure_sum_location" / "metrics.json").is_file()
