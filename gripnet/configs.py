@@ -69,3 +69,25 @@ def compose_train(overrides: Sequence[str] = (), *, return_hydra_config: bool = 
             overrides=list(overrides),
             return_hydra_config=return_hydra_config,
         )
+
+
+def read_config(relative: str) -> Any:
+    """One YAML file of the primary config location (e.g. ``model/svm.yaml``), as a DictConfig.
+
+    Read as it is written (no composition, interpolations left as they are): what a shipped
+    config group member says, for code that needs one outside a composed run.
+    """
+    from omegaconf import OmegaConf
+
+    where = config_path()
+    if where.startswith("pkg://"):
+        from importlib.resources import files
+
+        resource = files(where[len("pkg://") :]).joinpath(relative)
+        if not resource.is_file():
+            raise FileNotFoundError(f"{where}/{relative}: no such config")
+        return OmegaConf.create(resource.read_text(encoding="utf-8"))
+    path = Path(where) / relative
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such config")
+    return OmegaConf.load(path)

@@ -371,6 +371,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             log_dir=str(out / "tensorboard") if tb.dir else None,
             log_name=f"fold{f}",
             trainer=trainer,
+            logger=_plain(cfg.logger),
         )
         t0 = time.perf_counter()
         cal = _calibrate_fold(

@@ -15,11 +15,11 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from gripnet.models.nets import CausalConv1d, FrameCNN, WindowGRU, WindowTCN, predict_torch
 from gripnet.models.registry import (
-    MODEL_KIND,
     MODEL_NAMES,
     TEMPORAL_MODELS,
     build_from_spec,
     build_model,
+    model_kind,
     model_spec,
 )
 from gripnet.models.sklearn_models import (
@@ -32,8 +32,8 @@ from gripnet.models.sklearn_models import (
 from gripnet.sensors import layout_from_mask, tekscan_4256e_52x46
 
 CONF = Path(__file__).resolve().parent.parent / "conf" / "model"
-TORCH_MODELS = [n for n in MODEL_NAMES if MODEL_KIND[n] == "torch"]
-SKLEARN_MODELS = [n for n in MODEL_NAMES if MODEL_KIND[n] == "sklearn"]
+TORCH_MODELS = [n for n in MODEL_NAMES if model_kind(n) == "torch"]
+SKLEARN_MODELS = [n for n in MODEL_NAMES if model_kind(n) == "sklearn"]
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -185,7 +185,9 @@ def test_every_model_has_a_config_that_builds():
     lay = LAYOUTS["tekscan_46x52"]  # has the region map that minirocket pools by
     for name in MODEL_NAMES:
         spec = _spec(name)
-        assert spec.kind == MODEL_KIND[name]
+        assert spec.kind == model_kind(name)
+        assert spec.target == OmegaConf.load(CONF / f"{name}.yaml").params._target_
+        assert "_target_" not in spec.params  # metadata records the hyperparameters only
         model = build_from_spec(spec, layout=lay, seed=0)
         if spec.kind == "torch":
             cls = {"cnn": FrameCNN, "gru": WindowGRU, "tcn": WindowTCN}[name]
@@ -220,6 +222,90 @@ def test_registry_reports_typos_and_mismatches():
         build_model("tcn", {"encoder": "transformer"}, layout=lay, seed=0)
     with pytest.raises(ValueError, match="input_pool"):
         build_model("cnn", {"input_pool": 0}, layout=lay, seed=0)
+
+
+def test_a_model_of_ones_own_is_a_config_whose_params_name_a_target():
+    lay = LAYOUTS["glove_32x32"]
+    own = {
+        "name": "logreg",
+        "kind": "sklearn",
+        "params": {"_target_": "sklearn.linear_model.LogisticRegression", "C": 0.5},
+    }
+    spec = model_spec(own)
+    assert (spec.target, spec.params) == ("sklearn.linear_model.LogisticRegression", {"C": 0.5})
+    model = build_from_spec(spec, layout=lay, seed=7)
+    assert type(model).__name__ == "LogisticRegression"
+    assert (model.C, model.random_state) == (0.5, 7)  # the run's seed, never params
+    with pytest.raises(ValueError, match=r"'logreg': unknown hyperparameters \['Cc'\]"):
+        model_spec({**own, "params": {**own["params"], "Cc": 1.0}})
+    with pytest.raises(ValueError, match="cannot be imported"):
+        model_spec({**own, "params": {"_target_": "sklearn.linear_model.NoSuchModel"}})
+    with pytest.raises(ValueError, match="kind must be one of sklearn, torch"):
+        model_spec({k: v for k, v in own.items() if k != "kind"})
+    # a shipped net under another name: the target decides what is built, not the name
+    net = build_from_spec(
+        model_spec({**OmegaConf.to_container(OmegaConf.load(CONF / "cnn.yaml")), "name": "mine"}),
+        layout=lay,
+        seed=0,
+    )
+    assert isinstance(net, FrameCNN) and np.array_equal(net.mask.numpy(), lay.mask)
+    # without a _target_ the name must be a shipped model
+    with pytest.raises(ValueError, match="unknown model 'mine'.*params._target_"):
+        model_spec({"name": "mine", "kind": "sklearn"})
+
+
+def test_the_optimizer_comes_from_the_model_config():
+    from hydra.utils import instantiate
+
+    from gripnet.models.lightning_module import GripLightningModule
+
+    spec = _spec("cnn")
+    assert spec.optimizer == {
+        "_target_": "torch.optim.AdamW",
+        "_partial_": True,
+        "lr": spec.optim["lr"],  # model.optim.lr stays the key users override
+        "weight_decay": spec.optim["weight_decay"],
+    }
+    cfg = OmegaConf.load(CONF / "cnn.yaml")
+    cfg.optim.lr = 0.05
+    cfg.optimizer = {"_target_": "torch.optim.SGD", "_partial_": True, "lr": "${..optim.lr}"}
+    sgd = model_spec(cfg).optimizer
+    opt = GripLightningModule(_net("cnn", SMALL), optimizer=instantiate(sgd)).configure_optimizers()
+    assert isinstance(opt, torch.optim.SGD) and opt.param_groups[0]["lr"] == 0.05
+    cfg.optimizer = {"_target_": "torch.optim.SGD", "lr": 0.1}
+    with pytest.raises(ValueError, match="_partial_: true"):
+        model_spec(cfg)
+    with pytest.raises(ValueError, match="sklearn models take no optim or optimizer"):
+        model_spec({**OmegaConf.to_container(OmegaConf.load(CONF / "svm.yaml")), "optimizer": sgd})
+
+
+def test_fit_torch_builds_optimizer_logger_and_callbacks_from_their_configs(tmp_path):
+    from gripnet.models.lightning_module import default_callbacks, fit_torch
+
+    train, val = _loaders(SMALL, k=1)
+
+    def fit(**kw):
+        net, info = fit_torch(
+            _net("cnn", SMALL), train, val, max_epochs=4, seed=0, enable_progress_bar=False, **kw
+        )
+        return predict_torch(net, val), info
+
+    adamw, info = fit()
+    sgd, _ = fit(optimizer={"_target_": "torch.optim.SGD", "_partial_": True, "lr": 0.5})
+    assert not np.allclose(adamw, sgd)  # the configured optimiser is the one that trained
+    # early stopping comes from its config: with it left out every epoch trains
+    callbacks = default_callbacks(min_delta=1e9)  # no epoch can improve enough
+    _, stopped = fit(callbacks=callbacks, patience=0)
+    assert stopped["stopped_early"] and stopped["epochs"] == 2
+    _, full = fit(callbacks={**callbacks, "early_stopping": None})
+    assert full["epochs"] == 4 and not full["stopped_early"]
+    # the logger is the one its config names, writing under log_dir
+    csv = {"enabled": True, "_target_": "lightning.pytorch.loggers.CSVLogger"}
+    _, logged = fit(log_dir=tmp_path, name="fold0", logger=csv)
+    assert (Path(logged["log_dir"]) / "metrics.csv").is_file()
+    assert not list(tmp_path.rglob("events.out.tfevents.*"))
+    with pytest.raises(ValueError, match="trainer config: .*'lightning.NoSuchTrainer'"):
+        fit(_target_="lightning.NoSuchTrainer")
 
 
 def test_model_modules_do_not_import_lightning():

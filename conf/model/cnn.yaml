@@ -4,7 +4,8 @@ kind: torch
 window:
   k: 1          # 1 = single frame; k > 1 stacks the window's frames as input channels
   stride: 1
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.nets.FrameCNN
   channels: [8, 16]
   hidden: 32
   dropout: 0.2
@@ -17,3 +18,8 @@ optim:
   patience: 3               # early stopping on val_loss of the training fold's validation part
   batch_size: 64
   pos_weight: null          # weight of release frames in the loss; < 1 favours holding
+optimizer:                  # called with the net's parameters (_partial_): any torch.optim class
+  _target_: torch.optim.AdamW
+  _partial_: true
+  lr: ${..optim.lr}
+  weight_decay: ${..optim.weight_decay}

@@ -5,7 +5,8 @@ kind: sklearn
 window:
   k: 1
   stride: 1
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.sklearn_models.make_ensemble
   method: soft_voting       # soft_voting | stacking
   members: [svm, random_forest, mlp]
   weights: null             # soft voting only, one per member

@@ -4,7 +4,8 @@ kind: torch
 window:
   k: 10         # frames t-(k-1)*stride .. t: 0.45 s of history at 100 Hz
   stride: 5     # (at 7 Hz gloves use stride 1: k=10 is then 1.3 s)
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.nets.WindowGRU
   hidden: 32
   encoder: sensel           # per-frame encoder: sensel (linear on the real sensels, fast) or cnn
   embed_dim: 32
@@ -20,3 +21,8 @@ optim:
   patience: 3
   batch_size: 64
   pos_weight: null
+optimizer:                  # called with the net's parameters (_partial_): any torch.optim class
+  _target_: torch.optim.AdamW
+  _partial_: true
+  lr: ${..optim.lr}
+  weight_decay: ${..optim.weight_decay}

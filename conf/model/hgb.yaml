@@ -7,7 +7,8 @@ kind: sklearn
 window:
   k: 21         # frames t-200, t-190, ..., t: 2 s of history at 100 Hz
   stride: 10
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.sklearn_models.make_hgb
   pool: grid                # grid (blocks of the export grid) | regions (the layout's region map) | total
   grid: [4, 4]              # blocks per side for pool=grid (they tile the grid)
   frames: last              # pooled levels of the newest frame (all: every window frame; none)

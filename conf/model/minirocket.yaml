@@ -4,7 +4,8 @@ kind: sklearn
 window:
   k: 20         # MiniRocket needs >= 9 points per series
   stride: 10    # 20 frames 0.1 s apart: 1.9 s of history at 100 Hz
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.sklearn_models.make_minirocket
   pool: regions             # regions (one series per region sum) | grid | total
   grid: [4, 4]              # pool=grid only
   n_features: 2016          # MiniRocket features (a multiple of its 84 kernels)

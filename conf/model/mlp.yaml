@@ -4,7 +4,8 @@ kind: sklearn
 window:
   k: 1
   stride: 1
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.sklearn_models.make_mlp
   hidden_layer_sizes: [64]
   alpha: 1.0e-3
   learning_rate_init: 1.0e-3

@@ -4,7 +4,8 @@ kind: sklearn
 window:
   k: 1
   stride: 1
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.sklearn_models.make_random_forest
   n_estimators: 200
   max_depth: null
   min_samples_leaf: 2       # neighbouring 100 Hz frames are near duplicates

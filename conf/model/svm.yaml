@@ -4,7 +4,8 @@ kind: sklearn
 window:
   k: 1          # frames per causal window (sklearn models see k x n_sensels features)
   stride: 1     # frames between window members
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.sklearn_models.make_svm
   normalization: standard   # standard | minmax | per_frame (each frame / its L2 norm) | none
   C: 1.0
   gamma: scale              # scale | auto | a float

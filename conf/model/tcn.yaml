@@ -4,7 +4,8 @@ kind: torch
 window:
   k: 10         # frames t-(k-1)*stride .. t: 0.45 s of history at 100 Hz
   stride: 5
-params:
+params:                     # the hyperparameters of the call _target_ names
+  _target_: gripnet.models.nets.WindowTCN
   channels: 16
   kernel_size: 3
   dilations: [1, 2, 4]      # receptive field 1 + (3-1)*(1+2+4) = 15 frames >= k
@@ -21,3 +22,8 @@ optim:
   patience: 3
   batch_size: 64
   pos_weight: null
+optimizer:                  # called with the net's parameters (_partial_): any torch.optim class
+  _target_: torch.optim.AdamW
+  _partial_: true
+  lr: ${..optim.lr}
+  weight_decay: ${..optim.weight_decay}

@@ -18,7 +18,7 @@ import numpy as np
 
 from gripnet.data.datasets import Samples, to_numpy
 from gripnet.data.index import DatasetIndex
-from gripnet.models.registry import ModelSpec, build_model
+from gripnet.models.registry import ModelSpec, build_from_spec
 from gripnet.sensors import SensorLayout
 
 # Windows are predicted in chunks of this many samples, so a k=10 window of a long recording
@@ -53,9 +53,7 @@ class GripClassifier:
         self.spec = spec
         self.layout = layout
         self.seed = int(seed)
-        self.model: Any = build_model(
-            spec.name, spec.params, layout=layout, seed=self.seed, k=spec.k
-        )
+        self.model: Any = build_from_spec(spec, layout=layout, seed=self.seed)
         self.fit_info: dict[str, Any] = {}
 
     @property
@@ -76,6 +74,7 @@ class GripClassifier:
         log_name: str = "",
         trainer: Mapping[str, Any] | None = None,
         labels: np.ndarray | None = None,
+        logger: Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
         """Fit on ``train`` (``val`` drives early stopping of torch models).
 
@@ -85,8 +84,10 @@ class GripClassifier:
         samples out of the loss (pseudo-labelling is done by the caller, see
         :mod:`gripnet.semi_supervised`).
 
-        ``trainer`` holds the Lightning settings of ``conf/trainer/*.yaml`` (accelerator,
-        devices, num_nodes, strategy, deterministic, num_threads, progress_bar).
+        ``trainer`` holds the Lightning settings of ``conf/trainer/*.yaml``: the Trainer's
+        ``_target_`` and arguments (accelerator, devices, num_nodes, strategy, deterministic),
+        ``callbacks``, and gripnet's own num_threads and progress_bar. ``logger`` is
+        ``conf/logger/*.yaml`` (its ``_target_`` logs torch fits under ``log_dir``).
         """
         if len(train) == 0:
             raise ValueError("no training samples in this fold")
@@ -105,7 +106,7 @@ class GripClassifier:
             self.fit_info = {"n_train": int(len(y)), "n_labelled": int((y >= 0).sum())}
         else:
             self.fit_info = self._fit_torch(
-                index, train, val, log_dir, log_name, dict(trainer or {}), labels
+                index, train, val, log_dir, log_name, dict(trainer or {}), labels, logger
             )
         self.fit_info["train_time_s"] = time.perf_counter() - t0
         return self.fit_info
@@ -119,6 +120,7 @@ class GripClassifier:
         log_name: str,
         trainer: dict[str, Any],
         labels: np.ndarray | None = None,
+        logger: Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
         import torch
 
@@ -140,12 +142,12 @@ class GripClassifier:
             val_dl,
             max_epochs=int(opt["max_epochs"]),
             patience=int(opt["patience"]),
-            lr=float(opt["lr"]),
-            weight_decay=float(opt["weight_decay"]),
+            optimizer=self.spec.optimizer,
             pos_weight=opt.get("pos_weight"),
             seed=self.seed,
             log_dir=log_dir,
             name=log_name,
+            logger=logger,
             enable_progress_bar=bool(trainer.pop("progress_bar", False)),
             num_threads=trainer.pop("num_threads", None),
             **trainer,

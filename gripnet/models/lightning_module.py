@@ -1,10 +1,12 @@
 """Lightning training of gripnet's torch nets: one LightningModule for every net, one fit helper.
 
 :class:`GripLightningModule` wraps any net of :mod:`gripnet.models.nets` (windows in, one
-logit per sample out) with the binary cross-entropy loss, AdamW and the logged metrics;
-:func:`fit_torch` runs a seeded, deterministic ``lightning.Trainer`` with early stopping on the
-validation part of the training fold, keeps the best checkpoint and gives the net back with
-the best weights loaded. Lightning is imported here only (it takes seconds to import), so
+logit per sample out) with the binary cross-entropy loss, an optimiser (AdamW unless the model
+config's ``optimizer`` names another) and the logged metrics; :func:`fit_torch` runs a seeded,
+deterministic Trainer with early stopping on the validation part of the training fold, keeps
+the best checkpoint and gives the net back with the best weights loaded. The Trainer, its
+logger and its callbacks are instantiated from their configs (``conf/trainer``,
+``conf/logger``: Hydra ``_target_``). Lightning is imported here only (it takes seconds to import), so
 sklearn-only runs, evaluation and export never pay for it.
 """
 
@@ -14,7 +16,7 @@ import math
 import tempfile
 import time
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -23,14 +25,61 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from lightning.pytorch.callbacks import Callback, EarlyStopping, ModelCheckpoint
-from lightning.pytorch.loggers import TensorBoardLogger
 from torch import Tensor, nn
 from torchmetrics.classification import BinaryAccuracy
 
 from gripnet.models.nets import predict_torch, split_batch
 from gripnet.progress import on_terminal
 
-__all__ = ["GripLightningModule", "fit_torch", "predict_torch"]
+__all__ = ["GripLightningModule", "default_callbacks", "fit_torch", "predict_torch"]
+
+TRAINER = "lightning.Trainer"
+LOGGER = "lightning.pytorch.loggers.TensorBoardLogger"
+# The callbacks fit_torch finds by these names: early stopping and the checkpoint it restores
+# the best weights from (used when the fit has a validation part).
+EARLY_STOPPING = "early_stopping"
+MODEL_CHECKPOINT = "model_checkpoint"
+
+OptimizerFactory = Callable[[Iterable[nn.Parameter]], torch.optim.Optimizer]
+
+
+def default_callbacks(min_delta: float = 0.0) -> dict[str, dict[str, Any]]:
+    """The callback configs of ``conf/trainer/default.yaml`` (``callbacks``) as a dict.
+
+    Early stopping's ``patience`` is the fit's (a model's ``optim.patience``) unless its
+    config sets one.
+    """
+    return {
+        EARLY_STOPPING: {
+            "_target_": "lightning.pytorch.callbacks.EarlyStopping",
+            "monitor": "val_loss",
+            "min_delta": min_delta,
+        },
+        MODEL_CHECKPOINT: {
+            "_target_": "lightning.pytorch.callbacks.ModelCheckpoint",
+            "monitor": "val_loss",
+            "mode": "min",
+            "save_top_k": 1,
+            "filename": "best",
+        },
+    }
+
+
+def _partial(node: Mapping[str, Any], what: str) -> Callable[..., Any]:
+    """``node`` (a ``_target_`` config) as a callable that takes the run's objects.
+
+    What a run decides (directories, loggers, callback objects, the net's parameters) is passed
+    to the call, never through OmegaConf.
+    """
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+
+    if "_target_" not in node:
+        raise ValueError(f"{what} config needs a _target_, got keys {sorted(node)}")
+    try:
+        return instantiate({"_convert_": "all", **node, "_partial_": True})
+    except InstantiationException as exc:
+        raise ValueError(f"{what} config: {exc}") from exc
 
 
 class GripLightningModule(L.LightningModule):
@@ -50,13 +99,17 @@ class GripLightningModule(L.LightningModule):
         lr: float = 1e-3,
         weight_decay: float = 1e-4,
         pos_weight: float | None = None,
+        optimizer: OptimizerFactory | None = None,
     ) -> None:
         super().__init__()
         self.net = net
         self.lr = float(lr)
         self.weight_decay = float(weight_decay)
         self.pos_weight = None if pos_weight is None else float(pos_weight)
-        self.save_hyperparameters(ignore=["net"])
+        # ``optimizer`` (a model config's ``_partial_`` optimiser) takes the parameters; without
+        # one, AdamW with lr and weight_decay.
+        self.optimizer = optimizer
+        self.save_hyperparameters(ignore=["net", "optimizer"])
         self.val_acc = BinaryAccuracy()
 
     def forward(self, x: Tensor) -> Tensor:
@@ -106,6 +159,8 @@ class GripLightningModule(L.LightningModule):
         return torch.sigmoid(self.net(x.float()))
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
+        if self.optimizer is not None:
+            return self.optimizer(self.parameters())
         return torch.optim.AdamW(self.parameters(), lr=self.lr, weight_decay=self.weight_decay)
 
 
@@ -133,10 +188,13 @@ def fit_torch(
     lr: float = 1e-3,
     weight_decay: float = 1e-4,
     pos_weight: float | None = None,
+    optimizer: Mapping[str, Any] | OptimizerFactory | None = None,
     seed: int = 0,
     log_dir: str | Path | None = None,
     name: str = "",
     version: str | int | None = None,
+    logger: Mapping[str, Any] | None = None,
+    callbacks: Mapping[str, Mapping[str, Any] | None] | None = None,
     enable_progress_bar: bool = True,
     accelerator: str = "cpu",
     devices: int | str = 1,
@@ -153,9 +211,23 @@ def fit_torch(
     improvement, and the checkpoint with the lowest ``val_loss`` is restored at the end.
     Without it the net trains for ``max_epochs`` and keeps its last weights.
 
-    ``log_dir``: TensorBoard event files (loss curves) and the best checkpoint go to
-    ``log_dir/name/version_*``; with ``None`` nothing is logged and the checkpoint lives in a
-    temporary folder that is removed afterwards.
+    ``optimizer``: a ``_partial_`` optimiser config (``_target_``, e.g. ``torch.optim.AdamW``
+    with its lr and weight decay) or a callable, either called with the net's parameters;
+    ``None``: AdamW with ``lr`` and ``weight_decay``.
+
+    ``log_dir``: the logger's files (TensorBoard event files, loss curves) and the best
+    checkpoint go to ``log_dir/name/version_*``; with ``None`` nothing is logged and the
+    checkpoint lives in a temporary folder that is removed afterwards. ``logger`` is the
+    logger's config (``conf/logger/*.yaml``: a ``_target_`` called with ``save_dir``, ``name``
+    and ``version``; its ``enabled`` key is gripnet's own); ``None``: TensorBoard.
+
+    ``callbacks`` maps names to callback configs (``_target_``; the ``callbacks`` of
+    ``conf/trainer/default.yaml``); ``None``: :func:`default_callbacks` with ``min_delta``.
+    Early stopping waits ``patience`` epochs unless its config says otherwise. With a
+    validation part, ``early_stopping`` and ``model_checkpoint`` are the
+    ones whose state comes back in ``info`` (the checkpoint gets its folder here); without
+    one, early stopping is left out and the last epoch's weights are kept. Every other entry
+    is added as it is; a ``null`` entry is left out.
 
     Seeded with ``seed_everything(seed, workers=True)`` and run with
     ``deterministic=True`` (the global ``torch.use_deterministic_algorithms`` setting is
@@ -164,7 +236,8 @@ def fit_torch(
 
     ``num_threads`` caps torch's intra-op CPU threads for the run (restored afterwards): with
     several sweep jobs on a few cores, 1 thread per job is often ~10x faster than the default
-    because contended OpenMP threads spin. ``trainer_kwargs`` go to ``lightning.Trainer``.
+    because contended OpenMP threads spin. ``trainer_kwargs`` go to the Trainer; a
+    ``_target_`` among them names the Trainer class (default ``lightning.Trainer``).
 
     Returns ``(net, info)``; ``info`` has ``epochs`` (trained), ``stopped_early``,
     ``best_epoch``, ``best_val_loss``, ``train_time_s``, ``history`` (one dict per epoch),
@@ -172,7 +245,11 @@ def fit_torch(
     the CPU in eval mode.
     """
     L.seed_everything(seed, workers=True, verbose=False)
-    module = GripLightningModule(net, lr=lr, weight_decay=weight_decay, pos_weight=pos_weight)
+    if optimizer is not None and not callable(optimizer):
+        optimizer = _partial(optimizer, "optimizer")
+    module = GripLightningModule(
+        net, lr=lr, weight_decay=weight_decay, pos_weight=pos_weight, optimizer=optimizer
+    )
     module.train()  # Lightning keeps the modes it is given; nets may come in eval mode
     history = _History()
     tmp = tempfile.TemporaryDirectory(prefix="gripnet-ckpt-") if log_dir is None else None
@@ -182,44 +259,57 @@ def fit_torch(
     if num_threads is not None:
         torch.set_num_threads(int(num_threads))
     try:
+        run_logger: Any
         if tmp is not None:
-            logger: TensorBoardLogger | bool = False
+            run_logger = False
             ckpt_dir: str | None = tmp.name
             root = tmp.name
         else:
-            logger = TensorBoardLogger(save_dir=str(log_dir), name=name, version=version)
+            node = {k: v for k, v in (logger or {"_target_": LOGGER}).items() if k != "enabled"}
+            run_logger = _partial(node, "logger")(save_dir=str(log_dir), name=name, version=version)
             ckpt_dir = None  # Lightning puts it under the logger's version folder
             root = str(log_dir)
-        callbacks: list[Callback] = [history]
+        configs = dict(default_callbacks(min_delta) if callbacks is None else callbacks)
+        early_cfg = configs.pop(EARLY_STOPPING, None)
+        ckpt_cfg = configs.pop(MODEL_CHECKPOINT, None)
+        run_callbacks: list[Callback] = [history]
+        early: EarlyStopping | None = None
         if val_loader is not None:
-            early = EarlyStopping(monitor="val_loss", patience=patience, min_delta=min_delta)
-            ckpt = ModelCheckpoint(
-                dirpath=ckpt_dir, monitor="val_loss", mode="min", save_top_k=1, filename="best"
-            )
-            callbacks += [early, ckpt]
+            if early_cfg is not None:
+                wait = {} if "patience" in early_cfg else {"patience": patience}
+                early = _partial(early_cfg, f"callbacks.{EARLY_STOPPING}")(**wait)
+                run_callbacks.append(early)
+            if ckpt_cfg is None:
+                raise ValueError(
+                    f"callbacks.{MODEL_CHECKPOINT} is needed: the best weights are restored "
+                    "from its checkpoint"
+                )
+            ckpt = _partial(ckpt_cfg, f"callbacks.{MODEL_CHECKPOINT}")(dirpath=ckpt_dir)
         else:
-            early = None
             ckpt = ModelCheckpoint(dirpath=ckpt_dir, save_top_k=1, filename="last")
-            callbacks.append(ckpt)
+        run_callbacks.append(ckpt)
+        run_callbacks += [
+            _partial(cfg, f"callbacks.{key}")() for key, cfg in configs.items() if cfg is not None
+        ]
         options: dict[str, Any] = {
+            "_target_": TRAINER,
             "num_sanity_val_steps": 0,
             "enable_model_summary": False,
             "log_every_n_steps": 1,
+            "max_epochs": max_epochs,
+            "accelerator": accelerator,
+            "devices": devices,
+            "deterministic": deterministic,
+            "enable_checkpointing": True,
+            "gradient_clip_val": gradient_clip_val,
+            "default_root_dir": root,
         }
         options.update(trainer_kwargs)
-        trainer = L.Trainer(
-            max_epochs=max_epochs,
-            accelerator=accelerator,
-            devices=devices,
-            deterministic=deterministic,
-            logger=logger,
-            callbacks=callbacks,
+        trainer = _partial(options, "trainer")(
+            logger=run_logger,
+            callbacks=run_callbacks,
             # a bar redrawn into a log file is thousands of lines of noise
             enable_progress_bar=enable_progress_bar and on_terminal(),
-            enable_checkpointing=True,
-            gradient_clip_val=gradient_clip_val,
-            default_root_dir=root,
-            **options,
         )
         start = time.perf_counter()
         with warnings.catch_warnings():

@@ -1,24 +1,33 @@
-"""The model zoo by name: which models exist, what kind each is, and how to build one.
+"""The model zoo: which models ship, and how a model config becomes a model.
 
-``conf/model/<name>.yaml`` holds ``name``, ``kind``, ``window: {k, stride}``, ``params`` (the
-model's hyperparameters) and, for torch models, ``optim`` (training settings).
-:func:`model_spec` reads and checks such a config, :func:`build_model` turns a name and its
-``params`` into an unfitted sklearn estimator or a freshly initialised ``nn.Module`` for a
-given :class:`~gripnet.sensors.SensorLayout` and seed. Typos in hyperparameter names fail here
-with the accepted names listed, not deep inside a sweep.
+``conf/model/<name>.yaml`` holds ``name``, ``kind`` (``sklearn`` | ``torch``), ``window: {k,
+stride}`` and ``params``: the model's hyperparameters, with ``params._target_`` naming the
+callable that builds it (Hydra's ``_target_``). Torch models add ``optim`` (training settings)
+and ``optimizer``, a ``_partial_: true`` optimiser config that is called with the net's
+parameters. :func:`model_spec` reads and checks such a config; :func:`build_from_spec`
+instantiates it for a :class:`~gripnet.sensors.SensorLayout` and a seed. Nothing here lists
+the models by name: a config whose ``params._target_`` names a callable of one's own is a
+model like the shipped ones. Typos in hyperparameter names fail in :func:`model_spec` with the
+accepted names listed, not deep inside a sweep.
+
+What the data decides is passed by the builder, never by ``params``: sklearn builders get
+``random_state`` (the run's seed) and, where their signature takes them, ``layout`` and the
+window length ``k``; torch nets get ``in_shape``, ``mask`` and ``k``.
 
 torch is imported only when a torch model is built, so sklearn-only runs stay light.
 """
 
 from __future__ import annotations
 
+import functools
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 from gripnet.sensors import SensorLayout
 
+#: The models ``conf/model/`` ships, in the order the worker flow tries them.
 MODEL_NAMES = (
     "svm",
     "random_forest",
@@ -31,19 +40,8 @@ MODEL_NAMES = (
     "gru",
     "tcn",
 )
-MODEL_KIND = {
-    "svm": "sklearn",
-    "random_forest": "sklearn",
-    "mlp": "sklearn",
-    "ensemble": "sklearn",
-    "pressure_sum": "sklearn",
-    "hgb": "sklearn",
-    "minirocket": "sklearn",
-    "cnn": "torch",
-    "gru": "torch",
-    "tcn": "torch",
-}
 TEMPORAL_MODELS = ("gru", "tcn")
+KINDS = ("sklearn", "torch")
 
 # Training settings a torch model's ``optim`` block may hold, with their defaults.
 OPTIM_DEFAULTS: dict[str, Any] = {
@@ -54,16 +52,47 @@ OPTIM_DEFAULTS: dict[str, Any] = {
     "batch_size": 64,
     "pos_weight": None,
 }
+# A torch config without an ``optimizer`` block trains with this one (lr and weight decay
+# from its ``optim``).
+DEFAULT_OPTIMIZER = "torch.optim.AdamW"
+
+# Set by the builder from the layout, the window and the seed, never from params.
+INJECTED = {
+    "sklearn": ("random_state", "layout", "k"),
+    "torch": ("in_shape", "mask", "k"),
+}
+_HINTS = {
+    "random_state": " (set the run's seed instead)",
+    "k": " (set window.k instead)",
+    "layout": " (the data's layout is used)",
+}
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def hyperparameters(names: Callable[[], Iterable[str]]) -> Callable[[F], F]:
+    """Declare the hyperparameters a builder taking ``**hp`` accepts (it cannot show them).
+
+    ``names`` is called when a config is checked, so that importing the estimator it forwards
+    to is put off until then.
+    """
+
+    def mark(fn: F) -> F:
+        fn.__gripnet_hyperparameters__ = names  # type: ignore[attr-defined]
+        return fn
+
+    return mark
 
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """A checked model config: what to build (``name``, ``params``) and how to feed/train it.
+    """A checked model config: what to build (``target``, ``params``) and how to feed/train it.
 
     ``k`` frames spaced ``stride`` frames apart make the causal window ending at the decision
     frame t, i.e. frames ``t - (k-1)*stride, ..., t - stride, t`` (``(k-1)*stride/fps`` seconds
-    of history). ``optim`` is empty for sklearn models and complete (defaults filled in) for
-    torch models.
+    of history). ``params`` are the hyperparameters without ``_target_`` (what metadata
+    records). ``optim`` is empty for sklearn models and complete (defaults filled in) for
+    torch models, whose ``optimizer`` is the ``_partial_`` optimiser config.
     """
 
     name: str
@@ -72,43 +101,124 @@ class ModelSpec:
     k: int = 1
     stride: int = 1
     optim: dict[str, Any] = field(default_factory=dict)
+    target: str = ""
+    optimizer: dict[str, Any] = field(default_factory=dict)
 
 
 def _plain(obj: Any) -> Any:
     """OmegaConf containers -> plain dicts/lists (resolved), anything else unchanged."""
-    try:
-        from omegaconf import DictConfig, ListConfig, OmegaConf
-    except ImportError:  # pragma: no cover - hydra-core is a dependency
-        return obj
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
     if isinstance(obj, DictConfig | ListConfig):
         return OmegaConf.to_container(obj, resolve=True)
     return obj
 
 
-def _check_name(name: str) -> str:
-    if name not in MODEL_KIND:
-        raise ValueError(f"unknown model {name!r}; known: {', '.join(MODEL_NAMES)}")
-    return name
+@functools.lru_cache(maxsize=64)
+def _shipped(where: str, name: str) -> tuple[str, str]:
+    from gripnet.configs import read_config
+
+    try:
+        cfg = read_config(f"model/{name}.yaml")
+    except FileNotFoundError:
+        raise ValueError(
+            f"unknown model {name!r}: no conf/model/{name}.yaml (shipped: "
+            f"{', '.join(MODEL_NAMES)}); a model of your own needs params._target_ and kind"
+        ) from None
+    return str(cfg.kind), str(cfg.params["_target_"])
+
+
+def shipped_model(name: str) -> tuple[str, str]:
+    """``(kind, target)`` of the model ``conf/model/<name>.yaml`` defines."""
+    from gripnet.configs import config_path
+
+    return _shipped(config_path(), str(name))
 
 
 def model_kind(name: str) -> str:
-    """``"sklearn"`` or ``"torch"`` for a model name."""
-    return MODEL_KIND[_check_name(name)]
+    """``"sklearn"`` or ``"torch"`` for a shipped model name."""
+    return shipped_model(name)[0]
+
+
+def _callable(name: str, target: str) -> Callable[..., Any]:
+    from hydra.utils import get_object
+
+    try:
+        fn = get_object(target)
+    except Exception as exc:  # ImportError, AttributeError, hydra's own wrapper of both
+        raise ValueError(
+            f"model {name!r}: params._target_ {target!r} cannot be imported: {exc}"
+        ) from exc
+    if not callable(fn):
+        raise ValueError(f"model {name!r}: params._target_ {target!r} is not callable")
+    return fn
+
+
+def _signature(fn: Callable[..., Any]) -> tuple[set[str], bool]:
+    """Named parameters of ``fn`` and whether it also takes ``**kwargs``."""
+    params = inspect.signature(fn).parameters.values()
+    named = {p.name for p in params if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+    return named, any(p.kind is p.VAR_KEYWORD for p in params)
+
+
+def accepted_hyperparameters(fn: Callable[..., Any], kind: str) -> set[str] | None:
+    """The names ``params`` may hold for builder ``fn``; ``None``: it cannot tell (``**kwargs``)."""
+    declared = getattr(fn, "__gripnet_hyperparameters__", None)
+    named, var_kw = _signature(fn)
+    if declared is not None:
+        names = set(declared()) | named
+    elif var_kw:
+        return None
+    else:
+        names = named
+    return names - set(INJECTED[kind])
+
+
+def _check_params(name: str, kind: str, fn: Callable[..., Any], params: Mapping[str, Any]) -> None:
+    accepted = accepted_hyperparameters(fn, kind)
+    if accepted is None:
+        return
+    bad = set(params) - accepted
+    if bad:
+        hint = "".join(h for key, h in _HINTS.items() if key in bad)
+        raise ValueError(
+            f"model {name!r}: unknown hyperparameters {sorted(bad)}{hint}; "
+            f"accepted: {', '.join(sorted(accepted))}"
+        )
+    # An ensemble's members are models too: their typos fail here as well.
+    members = getattr(fn, "__gripnet_members__", None)
+    if members is not None:
+        for member, member_hp in (params.get("member_params") or {}).items():
+            if member in members:
+                _check_params(member, kind, members[member], member_hp or {})
 
 
 def model_spec(cfg: Mapping[str, Any]) -> ModelSpec:
-    """Read and check a ``conf/model`` config (a dict or an OmegaConf ``DictConfig``)."""
+    """Read and check a ``conf/model`` config (a dict or an OmegaConf ``DictConfig``).
+
+    A config without ``params._target_`` names a shipped model: its target (and kind, where
+    the config gives none) come from ``conf/model/<name>.yaml``.
+    """
     cfg = _plain(cfg)
     if not isinstance(cfg, Mapping) or "name" not in cfg:
         raise ValueError("a model config needs at least a 'name'")
-    name = _check_name(str(cfg["name"]))
-    kind = str(cfg.get("kind", MODEL_KIND[name]))
-    if kind != MODEL_KIND[name]:
-        raise ValueError(f"model {name!r} is a {MODEL_KIND[name]} model, config says kind={kind!r}")
-    unknown = set(cfg) - {"name", "kind", "params", "window", "optim"}
+    name = str(cfg["name"])
+    unknown = set(cfg) - {"name", "kind", "params", "window", "optim", "optimizer"}
     if unknown:
         raise ValueError(f"model config {name!r}: unknown keys {sorted(unknown)}")
     params = dict(cfg.get("params") or {})
+    target = params.pop("_target_", None)
+    if target is None:
+        shipped_kind, target = shipped_model(name)
+        kind = str(cfg.get("kind", shipped_kind))
+        if kind != shipped_kind:
+            raise ValueError(f"model {name!r} is a {shipped_kind} model, config says kind={kind!r}")
+    else:
+        kind = str(cfg.get("kind", ""))
+        if kind not in KINDS:
+            raise ValueError(
+                f"model config {name!r}: kind must be one of {', '.join(KINDS)}, got {kind!r}"
+            )
     window = dict(cfg.get("window") or {})
     if set(window) - {"k", "stride"}:
         raise ValueError(f"model config {name!r}: window takes k and stride, got {sorted(window)}")
@@ -116,6 +226,7 @@ def model_spec(cfg: Mapping[str, Any]) -> ModelSpec:
     if k < 1 or stride < 1:
         raise ValueError(f"model config {name!r}: window k and stride must be >= 1")
     optim: dict[str, Any] = {}
+    optimizer: dict[str, Any] = {}
     if kind == "torch":
         given = dict(cfg.get("optim") or {})
         extra = set(given) - set(OPTIM_DEFAULTS)
@@ -125,62 +236,72 @@ def model_spec(cfg: Mapping[str, Any]) -> ModelSpec:
                 f"accepted: {', '.join(OPTIM_DEFAULTS)}"
             )
         optim = {**OPTIM_DEFAULTS, **given}
-    elif cfg.get("optim"):
-        raise ValueError(f"model config {name!r}: sklearn models take no optim block")
-    _check_params(name, params)
-    return ModelSpec(name=name, kind=kind, params=params, k=k, stride=stride, optim=optim)
+        optimizer = dict(cfg.get("optimizer") or {}) or {
+            "_target_": DEFAULT_OPTIMIZER,
+            "_partial_": True,
+            "lr": optim["lr"],
+            "weight_decay": optim["weight_decay"],
+        }
+        if "_target_" not in optimizer or optimizer.get("_partial_") is not True:
+            raise ValueError(
+                f"model config {name!r}: optimizer needs a _target_ and _partial_: true "
+                "(it is called with the net's parameters)"
+            )
+        _callable(name, str(optimizer["_target_"]))
+    elif cfg.get("optim") or cfg.get("optimizer"):
+        raise ValueError(f"model config {name!r}: sklearn models take no optim or optimizer block")
+    fn = _callable(name, str(target))
+    _check_params(name, kind, fn, params)
+    return ModelSpec(
+        name=name,
+        kind=kind,
+        params=params,
+        k=k,
+        stride=stride,
+        optim=optim,
+        target=str(target),
+        optimizer=optimizer,
+    )
 
 
-def _target(name: str) -> tuple[Callable[..., Any], set[str]]:
-    """The constructor for ``name`` and the hyperparameter names it accepts from ``params``."""
-    from gripnet.models import sklearn_models as skm
+def build_from_spec(spec: ModelSpec, *, layout: SensorLayout, seed: int) -> Any:
+    """An unfitted sklearn estimator or a freshly initialised torch net for ``spec``.
 
-    if name == "svm":
-        fn: Callable[..., Any] = skm.make_svm
-        accepted = set(inspect.signature(skm.NormalizedSVC).parameters)
-    elif name == "random_forest":
-        from sklearn.ensemble import RandomForestClassifier
+    sklearn models get ``random_state=seed`` and expect :func:`sensel_features` input
+    (``k * n_sensels`` features); those that pool the sensels (``pressure_sum``, ``hgb``,
+    ``minirocket``) also get the ``layout`` and the window length ``k``. Torch nets get the
+    layout's grid shape and mask and the window length ``k``; their weights are initialised
+    under ``torch.manual_seed(seed)`` inside a forked RNG, so the same seed gives the same
+    initial weights whatever else has drawn random numbers, and the global RNG is left
+    untouched.
+    """
+    from hydra.utils import instantiate
 
-        fn, accepted = skm.make_random_forest, set(RandomForestClassifier().get_params())
-    elif name == "mlp":
-        from sklearn.neural_network import MLPClassifier
-
-        fn, accepted = skm.make_mlp, set(MLPClassifier().get_params())
-    elif name == "ensemble":
-        fn = skm.make_ensemble
-        accepted = set(inspect.signature(skm.make_ensemble).parameters)
-    elif name in ("pressure_sum", "minirocket"):
-        fn = skm.make_pressure_sum if name == "pressure_sum" else skm.make_minirocket
-        accepted = set(inspect.signature(fn).parameters)
-    elif name == "hgb":
-        from sklearn.ensemble import HistGradientBoostingClassifier
-
-        fn = skm.make_hgb
-        accepted = set(skm.HGB_OWN_PARAMS) | set(HistGradientBoostingClassifier().get_params())
+    fn = _callable(spec.name, spec.target)
+    _check_params(spec.name, spec.kind, fn, spec.params)
+    # Hydra binds the config's hyperparameters; what the data decides is passed to the call,
+    # so that a layout or a mask never passes through OmegaConf.
+    factory = instantiate(
+        {"_target_": spec.target, "_partial_": True, **spec.params}, _convert_="all"
+    )
+    named, _ = _signature(fn)
+    given: dict[str, Any]
+    if spec.kind == "sklearn":
+        given = {"random_state": seed, "layout": layout, "k": int(spec.k)}
     else:
-        from gripnet.models import nets
+        given = {"in_shape": layout.shape, "mask": layout.mask, "k": int(spec.k)}
+    # The first always (an sklearn builder that cannot take random_state would go unseeded, a
+    # net without in_shape cannot fit the data: both are errors); the rest where the builder's
+    # signature names them (``**hp`` forwards to an estimator that would not take them).
+    first = next(iter(given))
+    given = {key: v for key, v in given.items() if key == first or key in named}
+    if spec.kind == "sklearn":
+        return factory(**given)
+    import torch
 
-        fn = {"cnn": nets.FrameCNN, "gru": nets.WindowGRU, "tcn": nets.WindowTCN}[name]
-        accepted = set(inspect.signature(fn).parameters)
-    # Set by build_model from the layout, the window and the seed, never from params.
-    return fn, accepted - {"random_state", "in_shape", "mask", "k", "layout", "hp"}
-
-
-def _check_params(name: str, params: Mapping[str, Any]) -> None:
-    _, accepted = _target(name)
-    bad = set(params) - accepted
-    if bad:
-        hint = " (set the run's seed instead)" if "random_state" in bad else ""
-        hint += " (set window.k instead)" if "k" in bad else ""
-        hint += " (the data's layout is used)" if "layout" in bad else ""
-        raise ValueError(
-            f"model {name!r}: unknown hyperparameters {sorted(bad)}{hint}; "
-            f"accepted: {', '.join(sorted(accepted))}"
-        )
-    if name == "ensemble":
-        for member, member_hp in (params.get("member_params") or {}).items():
-            if member in ("svm", "random_forest", "mlp"):
-                _check_params(member, member_hp or {})
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return factory(**given)
 
 
 def build_model(
@@ -191,30 +312,8 @@ def build_model(
     seed: int,
     k: int = 1,
 ) -> Any:
-    """An unfitted sklearn estimator or a freshly initialised torch net for ``name``.
-
-    sklearn models get ``random_state=seed`` and expect :func:`sensel_features` input
-    (``k * n_sensels`` features); those that pool the sensels (``pressure_sum``, ``hgb``,
-    ``minirocket``) also get the ``layout`` and the window length ``k``. Torch nets get the layout's grid shape and mask and the
-    window length ``k``; their weights are initialised under ``torch.manual_seed(seed)``
-    inside a forked RNG, so the same seed gives the same initial weights whatever else has
-    drawn random numbers, and the global RNG is left untouched.
-    """
-    name = _check_name(name)
+    """:func:`build_from_spec` for the shipped model ``name`` with exactly ``hp`` as params."""
+    kind, target = shipped_model(name)
     params = dict(_plain(hp) or {})
-    _check_params(name, params)
-    fn, _ = _target(name)
-    if MODEL_KIND[name] == "sklearn":
-        if "layout" in inspect.signature(fn).parameters:
-            return fn(random_state=seed, layout=layout, k=int(k), **params)
-        return fn(random_state=seed, **params)
-    import torch
-
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        return fn(in_shape=layout.shape, mask=layout.mask, k=int(k), **params)
-
-
-def build_from_spec(spec: ModelSpec, *, layout: SensorLayout, seed: int) -> Any:
-    """:func:`build_model` for a checked :class:`ModelSpec` (its params and window k)."""
-    return build_model(spec.name, spec.params, layout=layout, seed=seed, k=spec.k)
+    spec = ModelSpec(name=str(name), kind=kind, params=params, k=int(k), target=target)
+    return build_from_spec(spec, layout=layout, seed=seed)

@@ -18,6 +18,7 @@ This module imports neither torch nor lightning, so sklearn-only runs start fast
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -40,6 +41,7 @@ from sklearn.utils.metaestimators import available_if
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from gripnet.models.registry import hyperparameters
 from gripnet.sensors import SensorLayout
 
 NORMALIZATIONS = ("standard", "minmax", "per_frame", "none")
@@ -220,11 +222,13 @@ def _tuple_sizes(sizes: Any) -> tuple[int, ...]:
     return tuple(int(s) for s in sizes)
 
 
+@hyperparameters(lambda: inspect.signature(NormalizedSVC).parameters)
 def make_svm(random_state: int | None = None, **hp: Any) -> NormalizedSVC:
     """The paper's normalised RBF SVM (:class:`NormalizedSVC`) with ``hp`` as its parameters."""
     return NormalizedSVC(random_state=random_state, **hp)
 
 
+@hyperparameters(lambda: RandomForestClassifier().get_params())
 def make_random_forest(random_state: int | None = None, **hp: Any) -> RandomForestClassifier:
     """A random forest on raw sensels (trees need no scaling); ``hp`` go to the forest.
 
@@ -237,6 +241,7 @@ def make_random_forest(random_state: int | None = None, **hp: Any) -> RandomFore
     return RandomForestClassifier(random_state=random_state, **params)
 
 
+@hyperparameters(lambda: MLPClassifier().get_params())
 def make_mlp(random_state: int | None = None, **hp: Any) -> Pipeline:
     """``StandardScaler`` + ``MLPClassifier`` (the paper's "neural network" candidate).
 
@@ -322,6 +327,10 @@ def make_ensemble(
     )
 
 
+# The registry checks ``member_params`` against these builders too.
+make_ensemble.__gripnet_members__ = _MEMBER_FACTORIES  # type: ignore[attr-defined]
+
+
 # -- models on pooled pressure -----------------------------------------------------------------
 
 
@@ -369,7 +378,6 @@ def make_pressure_sum(
 
 
 # hgb's own settings (pooling, threads); its other params go to the boosting classifier.
-HGB_OWN_PARAMS = ("pool", "grid", "lags", "stability", "frames", "n_threads")
 
 _THREADPOOLS: Any = None
 
@@ -422,6 +430,7 @@ class OpenMPThreads(ClassifierMixin, BaseEstimator):
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
 
+@hyperparameters(lambda: HistGradientBoostingClassifier().get_params())
 def make_hgb(
     random_state: int | None = None,
     *,
