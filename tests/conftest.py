@@ -1,5 +1,9 @@
 """Shared fixtures: small labelled datasets built directly, without the synthetic generator.
 
+``compose_config`` composes the configs of this checkout's ``conf/`` (Hydra's global state
+cleared before and after, ``version_base="1.3"``): every test that needs a composed config uses
+it instead of its own ``initialize``/``compose`` block.
+
 ``make_labelled_dataset`` writes a dataset folder of short recordings (default 20 Hz, 4 s) on a
 small 6 x 5 layout with masked cells, each labelled through ``events.release_s`` and a
 ``labeling.rule`` so that :func:`gripnet.labeling.rule.frame_labels` works. Reuse it for any
@@ -9,8 +13,9 @@ test that needs a dataset; build your own (``tmp_path``) when a test edits the d
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -107,6 +112,40 @@ def make_labelled_dataset(
                     rec = Recording(frames(n_frames, layout.shape, rng), layout, meta)
                     ds.add(rec, f"{user}-{obj}-L{loc}-{name}")
     return ds
+
+
+CONF = Path(__file__).resolve().parent.parent / "conf"
+
+
+@pytest.fixture()
+def compose_config() -> Iterator[Callable[..., Any]]:
+    """``compose(overrides, config_name="train", return_hydra_config=False)`` on ``conf/``.
+
+    Composes as ``gripnet-train`` does (:func:`gripnet.configs.initialize_configs`: the
+    checkout's ``conf/`` and gripnet's structured configs), each call in a fresh Hydra.
+    """
+    from hydra import compose
+    from hydra.core.global_hydra import GlobalHydra
+
+    from gripnet.configs import config_path, initialize_configs
+
+    assert Path(config_path()) == CONF, "tests compose this checkout's conf/"
+
+    def _compose(
+        overrides: Sequence[str] = (),
+        *,
+        config_name: str = "train",
+        return_hydra_config: bool = False,
+    ) -> Any:
+        with initialize_configs():
+            return compose(
+                config_name=config_name,
+                overrides=list(overrides),
+                return_hydra_config=return_hydra_config,
+            )
+
+    yield _compose
+    GlobalHydra.instance().clear()
 
 
 @pytest.fixture(scope="session")

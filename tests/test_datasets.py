@@ -329,23 +329,13 @@ def test_datamodule_makes_its_data_through_the_library_not_the_cli(tmp_path, mon
 @pytest.mark.parametrize(
     "kind", ["known", "known_blocked", "location", "gesture", "user", "object"]
 )
-def test_hydra_configs_instantiate_the_data_module(tmp_path, kind):
-    from pathlib import Path
-
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
+def test_hydra_configs_instantiate_the_data_module(tmp_path, kind, compose_config):
     from hydra.utils import instantiate
 
     root = make_labelled_dataset(tmp_path / "ds", locations=(0, 1)).root
-    conf = Path(__file__).resolve().parents[1] / "conf"
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        extra = ["split.guard_s=0.1"] if kind == "known_blocked" else []  # 2 s kept per recording
-        cfg = compose(
-            "train", overrides=["data=folder", f"data.path={root}", f"split={kind}", *extra]
-        )
-        tiny = compose("train", overrides=["data=synthetic_tiny", "paths.root_dir=/x"])
-    GlobalHydra.instance().clear()
+    extra = ["split.guard_s=0.1"] if kind == "known_blocked" else []  # 2 s kept per recording
+    cfg = compose_config(["data=folder", f"data.path={root}", f"split={kind}", *extra])
+    tiny = compose_config(["data=synthetic_tiny", "paths.root_dir=/x"])
     assert tiny.data.path == "/x/datasets/synthetic_tiny"
     dm = instantiate(cfg.data, split=cfg.split, _convert_="all")
     dm.setup("fit")

@@ -498,34 +498,24 @@ def test_split_order_puts_the_papers_kinds_first():
 # -- a real (very small) run -----------------------------------------------------------------
 
 
-def test_report_of_a_real_run(tmp_path, labelled_dataset):
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
+def test_report_of_a_real_run(tmp_path, labelled_dataset, compose_config):
     from gripnet.experiment import run_experiment
 
-    conf = Path(__file__).resolve().parent.parent / "conf"
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-            for model in ("random_forest", "svm"):
-                out = tmp_path / "sweep" / f"{model}_location"
-                cfg = compose(
-                    config_name="train",
-                    overrides=[
-                        "data=folder",
-                        f"data.path={labelled_dataset}",
-                        f"model={model}",
-                        "split=location",
-                        "logger=none",
-                        "folds=[0,1]",
-                        f"paths.output_dir={out}",
-                        *(["model.params.n_estimators=10"] if model == "random_forest" else []),
-                    ],
-                )
-                run_experiment(cfg, out)
-    finally:
-        GlobalHydra.instance().clear()
+    for model in ("random_forest", "svm"):
+        out = tmp_path / "sweep" / f"{model}_location"
+        cfg = compose_config(
+            [
+                "data=folder",
+                f"data.path={labelled_dataset}",
+                f"model={model}",
+                "split=location",
+                "logger=none",
+                "folds=[0,1]",
+                f"paths.output_dir={out}",
+                *(["model.params.n_estimators=10"] if model == "random_forest" else []),
+            ]
+        )
+        run_experiment(cfg, out)
     res = build_report(tmp_path / "sweep")
     assert {r.label for r in res.rows} == {"random_forest", "svm"}
     metrics = json.loads((tmp_path / "sweep" / "svm_location" / "metrics.json").read_text())

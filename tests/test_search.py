@@ -12,8 +12,6 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import require_plugin
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from gripnet.evaluation.events import event_summary, upper_bound
@@ -78,18 +76,7 @@ def test_bad_input_is_named():
         search_objective({"aggregate": {}})
 
 
-def _compose_search(name: str):
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            return compose(
-                config_name="train", overrides=[f"hparams_search={name}"], return_hydra_config=True
-            )
-    finally:
-        GlobalHydra.instance().clear()
-
-
-def test_every_search_config_is_a_seeded_tpe_search_over_keys_that_exist():
+def test_every_search_config_is_a_seeded_tpe_search_over_keys_that_exist(compose_config):
     require_plugin("hydra_plugins.hydra_optuna_sweeper", "search")
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra_plugins.hydra_optuna_sweeper._impl import create_optuna_distribution_from_override
@@ -97,7 +84,7 @@ def test_every_search_config_is_a_seeded_tpe_search_over_keys_that_exist():
     assert {"svm", "random_forest", "hgb", "mlp"} <= set(SEARCHES)
     parser = OverridesParser.create()
     for name in SEARCHES:
-        cfg = _compose_search(name)
+        cfg = compose_config([f"hparams_search={name}"], return_hydra_config=True)
         sw = cfg.hydra.sweeper
         assert cfg.model.name == name and cfg.split.kind == "location", name
         assert cfg.hydra.mode.name == "MULTIRUN"

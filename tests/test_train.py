@@ -8,8 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from omegaconf import open_dict
 
 from gripnet.curves import run_curve
@@ -18,23 +16,23 @@ from gripnet.experiment import run_experiment
 CONF = Path(__file__).resolve().parent.parent / "conf"
 
 
-def _cfg(dataset: Path, overrides: list[str]):
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            cfg = compose(
-                config_name="train",
-                overrides=["data=folder", f"data.path={dataset}", "logger=none", *overrides],
-            )
-    finally:
-        GlobalHydra.instance().clear()
-    with open_dict(cfg):
-        cfg.paths.output_dir = "unused"
-    return cfg
+@pytest.fixture()
+def run_cfg(compose_config):
+    """``conf/train.yaml`` on a dataset folder, without logging, with ``overrides`` on top."""
+
+    def _cfg(dataset: Path, overrides: list[str]):
+        cfg = compose_config(["data=folder", f"data.path={dataset}", "logger=none", *overrides])
+        with open_dict(cfg):
+            cfg.paths.output_dir = "unused"
+        return cfg
+
+    return _cfg
 
 
-def test_runner_writes_metrics_with_the_contract_keys(labelled_dataset, tmp_path):
-    cfg = _cfg(labelled_dataset, ["model=svm", "split=location", "model.params.calibration_cv=2"])
+def test_runner_writes_metrics_with_the_contract_keys(labelled_dataset, tmp_path, run_cfg):
+    cfg = run_cfg(
+        labelled_dataset, ["model=svm", "split=location", "model.params.calibration_cv=2"]
+    )
     m = run_experiment(cfg, tmp_path / "run")
     saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
     for key in ("model", "split", "split_hash", "seed", "folds", "aggregate"):
@@ -62,12 +60,12 @@ def test_runner_writes_metrics_with_the_contract_keys(labelled_dataset, tmp_path
     assert (tmp_path / "run" / "config.yaml").is_file()
 
 
-def test_same_seed_same_numbers_and_every_model_sees_one_split(labelled_dataset, tmp_path):
+def test_same_seed_same_numbers_and_every_model_sees_one_split(labelled_dataset, tmp_path, run_cfg):
     a = run_experiment(
-        _cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "a"
+        run_cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "a"
     )
     b = run_experiment(
-        _cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "b"
+        run_cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "b"
     )
     timing = (
         "train_time_s",
@@ -78,12 +76,12 @@ def test_same_seed_same_numbers_and_every_model_sees_one_split(labelled_dataset,
     strip = lambda m: {k: v for k, v in m["aggregate"].items() if k not in timing}  # noqa: E731
     assert strip(a) == strip(b)
     assert a["aggregate"]["accuracy"] == b["aggregate"]["accuracy"]
-    c = run_experiment(_cfg(labelled_dataset, ["model=mlp", "split=gesture"]), tmp_path / "c")
+    c = run_experiment(run_cfg(labelled_dataset, ["model=mlp", "split=gesture"]), tmp_path / "c")
     assert a["split_hash"] == c["split_hash"]
 
 
-def test_guess_ratio_handles_no_labels_explicitly(labelled_dataset, tmp_path):
-    cfg = _cfg(
+def test_guess_ratio_handles_no_labels_explicitly(labelled_dataset, tmp_path, run_cfg):
+    cfg = run_cfg(
         labelled_dataset,
         [
             "model=svm",
@@ -99,14 +97,14 @@ def test_guess_ratio_handles_no_labels_explicitly(labelled_dataset, tmp_path):
     assert json.loads((tmp_path / "g" / "guess_ratio.json").read_text())["n_folds"][2] == 0
 
 
-def test_demo_length_curve_restricts_training_frames(labelled_dataset, tmp_path):
-    cfg = _cfg(
+def test_demo_length_curve_restricts_training_frames(labelled_dataset, tmp_path, run_cfg):
+    cfg = run_cfg(
         labelled_dataset, ["model=random_forest", "split=gesture", "curves.lengths_s=[0.5,2.0]"]
     )
     res = run_curve(cfg, tmp_path / "d", "demo_length")
     assert res["lengths_s"] == [0.5, 2.0] and all(n > 0 for n in res["n_folds"])
     full = run_experiment(
-        _cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "f"
+        run_cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "f"
     )
     # the conftest keeps 1 s either side of the release: a 2 s demonstration is all of it
     assert res["accuracy"][1] == pytest.approx(full["aggregate"]["accuracy"])
@@ -166,27 +164,17 @@ def test_threshold_frames_can_add_the_users_other_recordings(labelled_index):
     assert isinstance(wide, Samples)
 
 
-def test_the_compare_sweep_guards_known_blocked_by_its_longest_window():
+def test_the_compare_sweep_guards_known_blocked_by_its_longest_window(compose_config):
     """Every model of experiment=compare shares one known_blocked split only when the guard
     covers the longest window; a shorter guard made the long-window models refuse the split."""
     from gripnet.data.splits import window_span
     from gripnet.models.registry import model_spec
     from gripnet.synth.generate import make_glove
 
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            cfg = compose(
-                config_name="train", overrides=["experiment=compare"], return_hydra_config=True
-            )
-            models = str(cfg.hydra.sweeper.params.model).split(",")
-            assert "known_blocked" in str(cfg.hydra.sweeper.params.split)
-            specs = [
-                model_spec(compose(config_name="train", overrides=[f"model={m}"]).model)
-                for m in models
-            ]
-    finally:
-        GlobalHydra.instance().clear()
+    cfg = compose_config(["experiment=compare"], return_hydra_config=True)
+    models = str(cfg.hydra.sweeper.params.model).split(",")
+    assert "known_blocked" in str(cfg.hydra.sweeper.params.split)
+    specs = [model_spec(compose_config([f"model={m}"]).model) for m in models]
     fps = make_glove(0).layout.fps
     longest = max(window_span(s.k, s.stride) for s in specs)
     assert longest > 1.0 * fps  # the default guard of 1 s would not do

@@ -1,22 +1,14 @@
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
 
 
 @pytest.fixture()
-def compose_train():
-    GlobalHydra.instance().clear()
-
-    def _compose(overrides=()):
-        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            return compose(config_name="train", overrides=list(overrides), return_hydra_config=True)
-
-    yield _compose
-    GlobalHydra.instance().clear()
+def compose_train(compose_config):
+    """``conf/train.yaml`` with the ``hydra`` node (the run and sweep settings)."""
+    return lambda overrides=(): compose_config(overrides, return_hydra_config=True)
 
 
 def test_train_config_composes_with_every_data_and_split_choice(compose_train):
