@@ -6,6 +6,7 @@ defaults:
   - model: svm
   - trainer: default
   - logger: tensorboard
+  - gripnet/eval@eval    # eval's schema: the dataclasses the code uses (gripnet.configstore) type-check it and give policy and timing their defaults
   - _self_
   - experiment: null     # experiment=compare | paper_table4 | guess_ratio | demo_length
   - hparams_search: null # hparams_search=svm | random_forest | hgb | mlp | ... (Optuna, pip install "gripnet[search]")
@@ -25,15 +26,16 @@ eval:
     group_by: location      # inner folds leave out one training location | split: one value of the column the split holds out (a gesture fold: one training gesture)
     k_candidates: null      # e.g. [2, 4, 8]: choose policy.k_consecutive with the threshold, on the same replays (most successes within the cap); null: keep policy.k_consecutive
   time_subsample: 1         # evaluate every n-th test frame (1: all of them)
-  policy:                   # the controller's release policy, replayed for release timing
-    period_s: 0.25          # decide every 0.25 s (Table 3)
-    k_consecutive: 2        # release after k consecutive release decisions
-    min_wait_s: 0.0         # and not before this long after first contact
-  timing:
-    tolerance_s: 0.5        # "on time": within this of the commanded release
-    grip_established_s: 0.0 # release before contact + this is "unsafe early"
-    early_tolerance_s: 0.1  # per handover: "early" = released before release - this
-    late_bound_s: 1.5       # per handover: "late" = released after release + this
+  # policy: the controller's release policy, replayed for release timing (defaults: PolicyConfig)
+  #   period_s         decide every 0.25 s (Table 3)
+  #   k_consecutive    release after k consecutive release decisions
+  #   min_wait_s       and not before this long after first contact
+  # timing: how a release is graded (defaults: TimingConfig)
+  #   tolerance_s         "on time": within this of the commanded release
+  #   grip_established_s  release before contact + this is "unsafe early"
+  #   early_tolerance_s   per handover: "early" = released before release - this
+  #   late_bound_s        per handover: "late" = released after release + this
+  # e.g. gripnet-train eval.policy.k_consecutive=3 eval.timing.late_bound_s=1.0
 
 search:                     # the objective an evaluate run returns to a sweeper that optimises (gripnet.search)
   accuracy: capped          # capped: frame accuracy at the capped threshold, the operating point the gate judges | at_0.5

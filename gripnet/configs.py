@@ -45,6 +45,9 @@ def initialize_configs() -> Iterator[None]:
     from hydra import initialize_config_dir, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
+    from gripnet.configstore import register_configs
+
+    register_configs()  # conf/train.yaml's defaults name them
     GlobalHydra.instance().clear()
     where = config_path()
     ctx: Any

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
+from gripnet.configstore import PolicyConfigSchema, TimingConfigSchema, to_dataclass
 from gripnet.control.policy import PolicyConfig
 from gripnet.data.datasets import Samples, fold_samples, select_samples
 from gripnet.evaluation.calibration import CalibrationConfig
@@ -321,11 +322,7 @@ class FoldPlan:
 
 def policy_config(policy: Any) -> PolicyConfig:
     """``eval.policy`` of a config as a :class:`PolicyConfig` (threshold 0.5 until calibrated)."""
-    return PolicyConfig(
-        k_consecutive=int(policy["k_consecutive"]),
-        min_wait_s=float(policy["min_wait_s"]),
-        period_s=float(policy["period_s"]),
-    )
+    return to_dataclass(PolicyConfig, policy, PolicyConfigSchema)
 
 
 def calibration_config(ev: Any) -> CalibrationConfig:
@@ -335,13 +332,7 @@ def calibration_config(ev: Any) -> CalibrationConfig:
 
 def timing_config(timing: Any) -> TimingConfig:
     """``eval.timing`` of a config as a :class:`TimingConfig` (missing keys: the defaults)."""
-    d = TimingConfig()
-    return TimingConfig(
-        tolerance_s=float(timing.get("tolerance_s", d.tolerance_s)),
-        grip_established_s=float(timing.get("grip_established_s", d.grip_established_s)),
-        early_tolerance_s=float(timing.get("early_tolerance_s", d.early_tolerance_s)),
-        late_bound_s=float(timing.get("late_bound_s", d.late_bound_s)),
-    )
+    return to_dataclass(TimingConfig, timing, TimingConfigSchema)
 
 
 def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, Any]:

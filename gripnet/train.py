@@ -18,8 +18,12 @@ import hydra
 from omegaconf import DictConfig
 
 from gripnet.configs import config_path
+from gripnet.configstore import register_configs
 
 log = logging.getLogger(__name__)
+
+# Before Hydra composes: conf/train.yaml's defaults name the structured configs.
+register_configs()
 
 
 @hydra.main(version_base="1.3", config_path=config_path(), config_name="train")

@@ -381,3 +381,14 @@ def test_the_decision_period_comes_from_the_export_else_one_default():
     parser = build_parser()
     for cmd in (["control", "--model", "m", "--source", "replay:x"], ["ros-node", "--model", "m"]):
         assert parser.parse_args(cmd).period is None  # the export's, unless given
+
+
+def test_the_controllers_policy_defaults_are_the_policys():
+    """One place for the policy's defaults: PolicyConfig (what a run's eval.policy starts from)."""
+    from gripnet.control.policy import PolicyConfig
+    from gripnet.control.setup import controller_config
+
+    policy = PolicyConfig()
+    for cfg in (ControllerConfig(), controller_config({"training_data": {}})):
+        got = (cfg.period_s, cfg.k_consecutive, cfg.min_wait_s)
+        assert got == (policy.period_s, policy.k_consecutive, policy.min_wait_s)

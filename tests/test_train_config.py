@@ -46,3 +46,121 @@ def test_model_trainer_logger_groups_compose(compose_train):
         assert compose_train([f"model={model}"]).model.name == model
     assert compose_train(["trainer=ddp"]).trainer.strategy == "ddp"
     assert compose_train(["logger=none"]).logger.enabled is False
+
+
+# -- structured configs: eval is checked against the dataclasses the code uses -----------------
+
+
+def test_eval_policy_and_timing_defaults_are_the_dataclasses(compose_config):
+    from dataclasses import asdict
+
+    from omegaconf import OmegaConf
+
+    from gripnet.control.policy import PolicyConfig
+    from gripnet.evaluation.timing import TimingConfig
+    from gripnet.experiment import policy_config, timing_config
+
+    cfg = compose_config()
+    policy = {k: v for k, v in asdict(PolicyConfig()).items() if k != "threshold"}
+    assert OmegaConf.to_container(cfg.eval.policy) == policy
+    assert OmegaConf.to_container(cfg.eval.timing) == asdict(TimingConfig())
+    assert policy_config(cfg.eval.policy) == PolicyConfig()
+    assert timing_config(cfg.eval.timing) == TimingConfig()
+    # written once: train.yaml holds no copy of them
+    assert "policy" not in OmegaConf.load(CONF / "train.yaml").eval
+    over = compose_config(["eval.policy.period_s=0.1", "eval.timing.late_bound_s=2"])
+    assert policy_config(over.eval.policy).period_s == 0.1
+    assert timing_config(over.eval.timing).late_bound_s == 2.0
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("eval.policy.k_consecutive=two", "eval.policy.k_consecutive"),
+        ("eval.timing.late_bound_s=late", "eval.timing.late_bound_s"),
+        ("eval.policy.k_consecutiv=3", "eval.policy.k_consecutiv"),
+        ("eval.calibration.max_groups=all", "eval.calibration.max_groups"),
+        ("eval.max_early_release=some", "eval.max_early_release"),
+    ],
+)
+def test_a_wrong_type_or_unknown_eval_key_fails_when_composed(compose_config, override, message):
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException) as err:
+        compose_config([override])
+    text = f"{err.value} {err.value.__cause__}"
+    assert message in text
+
+
+def test_a_forced_policy_key_fails_before_the_run(compose_config):
+    from gripnet.experiment import policy_config
+
+    # "+key=value" adds past the schema; the threshold is calibrated, never configured
+    cfg = compose_config(["+eval.policy.threshold=0.3"])
+    with pytest.raises(ValueError, match=r"unknown settings \['threshold'\]"):
+        policy_config(cfg.eval.policy)
+
+
+def test_a_users_config_folder_is_checked_too(compose_config, tmp_path):
+    """A YAML of one's own on the search path (--config-dir / hydra.searchpath) meets the
+    same schema: a typo in it names the key instead of being ignored."""
+    from hydra.errors import ConfigCompositionException
+
+    mine = tmp_path / "mine" / "experiment"
+    mine.mkdir(parents=True)
+    (mine / "patient.yaml").write_text(
+        "# @package _global_\neval:\n  policy:\n    min_wait_s: 1.5\n", encoding="utf-8"
+    )
+    (mine / "typo.yaml").write_text(
+        "# @package _global_\neval:\n  policy:\n    min_wait: 1.5\n", encoding="utf-8"
+    )
+    search = f"hydra.searchpath=[file://{tmp_path / 'mine'}]"
+    cfg = compose_config([search, "experiment=patient"])
+    assert cfg.eval.policy.min_wait_s == 1.5 and cfg.eval.policy.period_s == 0.25
+    with pytest.raises(ConfigCompositionException) as err:
+        compose_config([search, "experiment=typo"])
+    assert "min_wait" in f"{err.value} {err.value.__cause__}"
+
+
+def test_a_composed_config_pickles_for_launchers(compose_config):
+    import pickle
+
+    cfg = compose_config(["model=cnn"])
+    assert pickle.loads(pickle.dumps(cfg)) == cfg
+
+
+def test_the_command_detector_config_is_a_structured_config(compose_config, tmp_path):
+    """A labelling config of one's own composes ``gripnet/detector``: its thresholds are
+    checked against CommandDetectorConfig, with that dataclass's defaults."""
+    from hydra.errors import ConfigCompositionException
+
+    from gripnet.configstore import to_dataclass
+    from gripnet.labeling.command import CommandDetectorConfig
+
+    mine = tmp_path / "mine"
+    (mine / "labelling").mkdir(parents=True)
+    (mine / "labelling" / "strict.yaml").write_text(
+        "# @package _global_\ndefaults:\n  - /gripnet/detector@detector\n  - _self_\n"
+        "detector:\n  harmonicity_threshold: 6.0\n",
+        encoding="utf-8",
+    )
+    search = f"hydra.searchpath=[file://{mine}]"
+    cfg = compose_config([search, "+labelling=strict", "detector.voice_band_hz=[250,3800]"])
+    got = to_dataclass(CommandDetectorConfig, cfg.detector)
+    assert got == CommandDetectorConfig(harmonicity_threshold=6.0, voice_band_hz=(250.0, 3800.0))
+    for bad in ("detector.min_syllables=many", "detector.hop=0.02", "detector.voice_band_hz=[a,b]"):
+        with pytest.raises(ConfigCompositionException):
+            compose_config([search, "+labelling=strict", bad])
+
+
+def test_trainer_callbacks_are_fit_torchs_defaults(compose_config):
+    """conf/trainer/default.yaml's callbacks are what library callers of fit_torch get."""
+    from omegaconf import OmegaConf
+
+    from gripnet.models.lightning_module import default_callbacks
+
+    for trainer in ("default", "ddp"):
+        cfg = compose_config([f"trainer={trainer}", "model=cnn"])
+        assert OmegaConf.to_container(cfg.trainer.callbacks) == default_callbacks()
+        assert cfg.trainer._target_ == "lightning.Trainer"
+    assert compose_config(["logger=tensorboard"]).logger._target_.endswith("TensorBoardLogger")

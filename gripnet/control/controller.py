@@ -51,7 +51,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gripnet.control.policy import DEFAULT_PERIOD_S, PolicyConfig, ReleasePolicy
+from gripnet.control.policy import PolicyConfig, ReleasePolicy
 from gripnet.sensors import SensorLayout
 
 # Contact (for the minimum wait) must last this long; a bump of the glove is not contact.
@@ -70,12 +70,13 @@ class WindowModel(Protocol):
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    period_s: float = DEFAULT_PERIOD_S
+    # The policy's settings default to the policy's own (written once, in PolicyConfig).
+    period_s: float = PolicyConfig.period_s
     timeout_s: float = 0.5
     max_gap_frames: float = 1.5
     max_value: float | None = None
-    k_consecutive: int = 2
-    min_wait_s: float = 0.0
+    k_consecutive: int = PolicyConfig.k_consecutive
+    min_wait_s: float = PolicyConfig.min_wait_s
     threshold: float | None = None  # None: the model's exported threshold
     contact_level: float | None = None  # pressure sum that counts as contact (min wait)
     # How far a frame's time may run ahead of the decision time before the clocks are taken

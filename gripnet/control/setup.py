@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.control.controller import ControllerConfig, recording_frames
-from gripnet.control.policy import DEFAULT_PERIOD_S
+from gripnet.control.policy import PolicyConfig
 from gripnet.errors import RecordingError
 from gripnet.recording import FRAMES_FILE, read_meta
 from gripnet.sensors import SensorLayout, layout_from_mask
@@ -51,17 +51,22 @@ def controller_config(
     The period too: the export's ``k`` was calibrated at its policy's period, so ``k`` decisions
     in a row mean the same time only at that pace."""
     policy = manifest.get("policy") or {}
+    default = PolicyConfig()  # an export without a policy block: the policy's own defaults
     data = manifest["training_data"]
     if max_value is None and data.get("value_max"):
         max_value = VALUE_MARGIN * float(data["value_max"])
     return ControllerConfig(
-        period_s=float(policy.get("period_s", DEFAULT_PERIOD_S) if period_s is None else period_s),
+        period_s=float(policy.get("period_s", default.period_s) if period_s is None else period_s),
         timeout_s=timeout_s,
         max_value=max_value,
         k_consecutive=int(
-            policy.get("k_consecutive", 2) if k_consecutive is None else k_consecutive
+            policy.get("k_consecutive", default.k_consecutive)
+            if k_consecutive is None
+            else k_consecutive
         ),
-        min_wait_s=float(policy.get("min_wait_s", 0.0) if min_wait_s is None else min_wait_s),
+        min_wait_s=float(
+            policy.get("min_wait_s", default.min_wait_s) if min_wait_s is None else min_wait_s
+        ),
         threshold=threshold,
         contact_level=data.get("contact_level"),
         **({} if clock_tolerance_s is None else {"clock_tolerance_s": float(clock_tolerance_s)}),
