@@ -71,6 +71,9 @@ def compose_split(split: str, overrides: Sequence[str]) -> Any:
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import open_dict
 
+    from gripnet.configstore import register_configs
+
+    register_configs()  # conf/train.yaml's defaults name gripnet's structured configs
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):

@@ -131,6 +131,9 @@ def _compose(data: str, model: str, split: str, folds: list[int], extra: list[st
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import open_dict
 
+    from gripnet.configstore import register_configs
+
+    register_configs()  # conf/train.yaml's defaults name gripnet's structured configs
     conf = Path(__file__).resolve().parent.parent / "conf"
     GlobalHydra.instance().clear()
     try:

@@ -148,6 +148,20 @@ def compose_config() -> Iterator[Callable[..., Any]]:
     GlobalHydra.instance().clear()
 
 
+@pytest.fixture()
+def run_cfg(compose_config: Callable[..., Any]) -> Callable[[Path, Sequence[str]], Any]:
+    """``conf/train.yaml`` on a dataset folder, without logging, with ``overrides`` on top."""
+    from omegaconf import open_dict
+
+    def _cfg(dataset: Path, overrides: Sequence[str]) -> Any:
+        cfg = compose_config(["data=folder", f"data.path={dataset}", "logger=none", *overrides])
+        with open_dict(cfg):
+            cfg.paths.output_dir = "unused"  # run_experiment is given its folder explicitly
+        return cfg
+
+    return _cfg
+
+
 @pytest.fixture(scope="session")
 def labelled_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A shared read-only dataset: 2 users x 2 objects x 3 locations x 2 settings (24 recordings)."""

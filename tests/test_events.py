@@ -177,14 +177,15 @@ def test_handovers_from_labels_hold_only_and_several_cycles(labelled_index):
     assert many.excluded is not None and "2 hold -> release cycles" in many.excluded
 
 
-def test_hold_only_and_multi_cycle_recordings_do_not_crash_a_run(labelled_dataset, tmp_path):
+def test_hold_only_and_multi_cycle_recordings_do_not_crash_a_run(
+    labelled_dataset, tmp_path, run_cfg
+):
     """A real-style labels.npy set with an empty-hand recording (all hold) and one with two
     hold -> release cycles: the run finishes; the first counts as a handover, the second is
     left out of timing."""
     from gripnet.data.manifest import DatasetFolder
     from gripnet.experiment import run_experiment
     from gripnet.recording import read_meta, update_meta
-    from tests.test_train import _cfg
 
     ds = tmp_path / "ds"
     shutil.copytree(labelled_dataset, ds)
@@ -200,7 +201,7 @@ def test_hold_only_and_multi_cycle_recordings_do_not_crash_a_run(labelled_datase
         np.save(rdir / LABELS_FILE, labels)
         ev = read_meta(rdir)["events"]
         update_meta(rdir, {"events": {**ev, "release_s": None, "command_s": None}})
-    m = run_experiment(_cfg(ds, ["model=random_forest", "split=gesture"]), tmp_path / "run")
+    m = run_experiment(run_cfg(ds, ["model=random_forest", "split=gesture"]), tmp_path / "run")
     ev = m["aggregate"]["events"]
     assert ev["n"] + ev["excluded"] > 0 and ev["excluded"] >= 1
     timing = (tmp_path / "run" / "release_timing.json").read_text()
@@ -338,15 +339,16 @@ def test_k_candidates_must_be_positive_integers(bad):
 
 
 @pytest.mark.slow
-def test_tuned_k_reaches_the_test_replays_and_the_exported_policy(labelled_dataset, tmp_path):
+def test_tuned_k_reaches_the_test_replays_and_the_exported_policy(
+    labelled_dataset, tmp_path, run_cfg
+):
     """The k chosen with the threshold is the k the fold's test replays and the export use."""
     import json
 
     from gripnet.deploy.export import export_model
     from gripnet.experiment import run_experiment
-    from tests.test_train import _cfg
 
-    cfg = _cfg(
+    cfg = run_cfg(
         labelled_dataset,
         [
             "model=random_forest",

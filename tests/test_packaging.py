@@ -69,6 +69,24 @@ def test_compose_from_the_package_with_a_user_search_path(installed_layout, tmp_
     assert cfg.split.kind == "location"
 
 
+def test_configs_from_the_package_are_type_checked_and_name_the_models(installed_layout):
+    """The structured configs live in memory, the model configs in the package: both work when
+    nothing but ``pkg://gripnet.conf`` holds the YAML."""
+    from hydra.errors import ConfigCompositionException
+
+    from gripnet.control.policy import DEFAULT_PERIOD_S
+    from gripnet.models.registry import model_spec, shipped_model
+
+    assert configs.config_path() == "pkg://gripnet.conf"
+    cfg = configs.compose_train(["model=cnn"])
+    assert cfg.eval.policy.period_s == DEFAULT_PERIOD_S
+    assert model_spec(cfg.model).optimizer["_target_"] == "torch.optim.AdamW"
+    with pytest.raises(ConfigCompositionException):
+        configs.compose_train(["eval.policy.k_consecutive=two"])
+    assert shipped_model("svm") == ("sklearn", "gripnet.models.sklearn_models.make_svm")
+    assert model_spec({"name": "svm"}).target == "gripnet.models.sklearn_models.make_svm"
+
+
 def test_default_folders_are_relative_to_the_working_directory(installed_layout, monkeypatch):
     monkeypatch.delenv("GRIPNET_ROOT", raising=False)
     cfg = configs.compose_train(return_hydra_config=True)

@@ -8,25 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import open_dict
 
 from gripnet.curves import run_curve
 from gripnet.experiment import run_experiment
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
-
-
-@pytest.fixture()
-def run_cfg(compose_config):
-    """``conf/train.yaml`` on a dataset folder, without logging, with ``overrides`` on top."""
-
-    def _cfg(dataset: Path, overrides: list[str]):
-        cfg = compose_config(["data=folder", f"data.path={dataset}", "logger=none", *overrides])
-        with open_dict(cfg):
-            cfg.paths.output_dir = "unused"
-        return cfg
-
-    return _cfg
 
 
 def test_runner_writes_metrics_with_the_contract_keys(labelled_dataset, tmp_path, run_cfg):
