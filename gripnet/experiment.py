@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 
 from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
-from gripnet.control.policy import PolicyConfig
 from gripnet.data.datasets import Samples, fold_samples, select_samples
 from gripnet.errors import GripnetError
 from gripnet.evaluation.calibration import CalibrationConfig
@@ -45,6 +44,7 @@ from gripnet.replays import (
     replay_probs,
     side_ids,
 )
+from gripnet.rules.policy import PolicyConfig
 from gripnet.schemas.metrics import AT_05, EVENTS_AT_05, METRICS_FILE, RELEASE_AT_05, MetricsFile
 
 log = logging.getLogger(__name__)

@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.control.policy import PolicyConfig
 from gripnet.evaluation.calibration import (
     CalibrationConfig,
     early_threshold,
@@ -25,6 +24,7 @@ from gripnet.evaluation.calibration import (
 )
 from gripnet.evaluation.events import EVENT_OUTCOMES
 from gripnet.evaluation.timing import TimingConfig, decision_frames, replay_release
+from gripnet.rules.policy import PolicyConfig
 
 log = logging.getLogger(__name__)
 

@@ -2,7 +2,7 @@
 
 ``make_labelled_dataset`` writes a dataset folder of short recordings (default 20 Hz, 4 s) on a
 small 6 x 5 layout with masked cells, each labelled through ``events.release_s`` and a
-``labeling.rule`` so that :func:`gripnet.labeling.rule.frame_labels` works. Reuse it for any
+``labeling.rule`` so that :func:`gripnet.rules.labels.frame_labels` works. Reuse it for any
 test that needs a dataset; build your own (``tmp_path``) when a test edits the data.
 """
 

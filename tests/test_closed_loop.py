@@ -13,7 +13,8 @@ import pytest
 
 from gripnet.catalog import GRIP_SETTINGS, OBJECTS
 from gripnet.control.controller import ControllerConfig, ReleaseController
-from gripnet.control.simulate import (
+from gripnet.evaluation.intervals import clopper_pearson
+from gripnet.pipelines.simulate import (
     OUTCOMES,
     draw_trial,
     run_closed_loop,
@@ -21,7 +22,6 @@ from gripnet.control.simulate import (
     training_world,
     trial_outcome,
 )
-from gripnet.evaluation.intervals import clopper_pearson
 from gripnet.sensors import tekscan_4256e_52x46
 from gripnet.synth.closed_loop import (
     HandoverProcess,

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from gripnet.errors import LabelingError
-from gripnet.io.wav import read_wav
 from gripnet.labeling.command import (
     AmbiguousCommandError,
     CommandDetection,
@@ -33,6 +32,7 @@ from gripnet.synth.audio import (
     synth_handover_audio,
     synth_utterance,
 )
+from gripnet.wav import read_wav
 
 FS = 16000
 SPEECH = Path(__file__).parent / "fixtures" / "speech"

@@ -239,7 +239,7 @@ def test_the_deployment_path_never_imports_lightning():
     code = (
         "import sys; import gripnet.control.controller, gripnet.control.setup;"
         "assert 'torch' not in sys.modules, 'torch';"
-        "import gripnet.deploy, gripnet.control.simulate; assert 'lightning' not in sys.modules"
+        "import gripnet.deploy, gripnet.pipelines.simulate; assert 'lightning' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -370,8 +370,8 @@ def test_the_decision_period_comes_from_the_export_else_one_default():
     period unless told otherwise; the 0.25 s fallback is written once (PolicyConfig)."""
     from gripnet.cli import build_parser
     from gripnet.control.controller import ControllerConfig
-    from gripnet.control.policy import DEFAULT_PERIOD_S, PolicyConfig
     from gripnet.control.setup import controller_config
+    from gripnet.rules.policy import DEFAULT_PERIOD_S, PolicyConfig
 
     assert PolicyConfig().period_s == ControllerConfig.period_s == DEFAULT_PERIOD_S
     manifest = {"policy": {"k_consecutive": 4, "period_s": 0.1}, "training_data": {}}

@@ -18,7 +18,7 @@ from gripnet.cli import main
 from gripnet.data.index import DatasetIndex
 from gripnet.data.manifest import LOCK_FILE, DatasetFolder
 from gripnet.errors import DatasetError
-from gripnet.io.importer import build_meta, import_recording, parse_meta_pairs
+from gripnet.pipelines.importer import build_meta, import_recording, parse_meta_pairs
 from gripnet.recording import Recording, load_recording
 from gripnet.sensors import layout_from_mask
 

@@ -219,7 +219,7 @@ def test_labels_npy_takes_precedence(tmp_path):
 
 
 def _dm(root, split, **kw):
-    from gripnet.data.datamodule import GripDataModule
+    from gripnet.pipelines.datamodule import GripDataModule
 
     dm = GripDataModule(root, split, **kw)
     dm.setup("fit")
@@ -275,7 +275,7 @@ def x_shape(dm):
 
 
 def test_datamodule_bad_inputs(tmp_path):
-    from gripnet.data.datamodule import GripDataModule
+    from gripnet.pipelines.datamodule import GripDataModule
 
     root = make_labelled_dataset(tmp_path / "ds", users=("u1",), objects=("hammer_10oz",)).root
     with pytest.raises(SplitError, match="fold index 9 out of range"):
@@ -289,7 +289,7 @@ def test_datamodule_bad_inputs(tmp_path):
 
 
 def test_the_data_module_is_no_lightning_module_and_takes_no_loader_settings(tmp_path):
-    from gripnet.data.datamodule import GripDataModule
+    from gripnet.pipelines.datamodule import GripDataModule
 
     root = make_labelled_dataset(tmp_path / "ds", users=("u1",), objects=("hammer_10oz",)).root
     # training builds its own loaders (gripnet.data.bank): settings here would do nothing
@@ -303,7 +303,7 @@ def test_datamodule_makes_its_data_through_the_library_not_the_cli(tmp_path, mon
 
     import gripnet.cli
     import gripnet.synth.generate as generate
-    from gripnet.data.datamodule import GripDataModule
+    from gripnet.pipelines.datamodule import GripDataModule
 
     made = []
 

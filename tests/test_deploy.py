@@ -408,8 +408,8 @@ def test_cli_simulate_writes_the_closed_loop_contract(synthetic_export, tmp_path
 
 
 def test_simulate_refuses_a_model_of_real_data(exports):
-    from gripnet.control.simulate import simulate
     from gripnet.errors import GripnetError
+    from gripnet.pipelines.simulate import simulate
 
     with pytest.raises(GripnetError, match="not trained on a gripnet synthetic dataset"):
         simulate(load_classifier(exports["svm"].folder), 2)

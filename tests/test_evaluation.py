@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from gripnet.control.policy import PolicyConfig, ReleasePolicy
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
 from gripnet.evaluation.timing import TimingConfig, decision_frames, replay_release
+from gripnet.rules.policy import PolicyConfig, ReleasePolicy
 
 
 def test_metrics_name_the_dangerous_error():

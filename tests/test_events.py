@@ -8,7 +8,6 @@ import shutil
 import numpy as np
 import pytest
 
-from gripnet.control.policy import PolicyConfig
 from gripnet.evaluation.calibration import early_threshold, inner_groups, threshold_for_cap
 from gripnet.evaluation.events import (
     EventConfig,
@@ -24,6 +23,7 @@ from gripnet.recording import LABELS_FILE
 from gripnet.replays import handover_of
 from gripnet.report.tables import comparison_row
 from gripnet.report.winner import choose_winner
+from gripnet.rules.policy import PolicyConfig
 from tests.test_report import make_run
 
 

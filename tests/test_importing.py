@@ -15,9 +15,9 @@ from gripnet.data.index import DatasetIndex
 from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import DatasetError, RecordingError
 from gripnet.io.arrays import default_mask, read_frames, read_labels
-from gripnet.io.importer import align_audio, build_meta, import_recording, parse_meta_pairs
-from gripnet.io.wav import write_wav
+from gripnet.pipelines.importer import align_audio, build_meta, import_recording, parse_meta_pairs
 from gripnet.sensors import layout_from_mask
+from gripnet.wav import write_wav
 
 META = ["user=u4", "object=wood_board", "setting=vertical_grasp", "location=1"]
 
@@ -400,7 +400,7 @@ def test_cli_tekscan_round_trip_with_audio_is_labelled_like_the_original(tmp_pat
 
 
 def test_existing_hashes_reads_each_unchanged_recording_once(tmp_path, monkeypatch):
-    import gripnet.io.importer as imp
+    import gripnet.pipelines.importer as imp
 
     x, mask, labels = glove_movie(n=20)
     lay = layout_from_mask(mask, fps=7.0)
@@ -596,7 +596,7 @@ def test_info_and_validate_agree_on_layouts_and_mirror_brings_a_left_hand_over(t
 
 
 def test_mirror_moves_region_cells_with_the_frames():
-    from gripnet.io.importer import mirror
+    from gripnet.pipelines.importer import mirror
     from gripnet.sensors import tekscan_4256e_52x46
 
     lay = tekscan_4256e_52x46()

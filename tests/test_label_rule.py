@@ -3,9 +3,9 @@ import pytest
 
 from gripnet.errors import LabelingError
 from gripnet.labeling.labeler import label_dataset, label_recording
-from gripnet.labeling.rule import HOLD, IGNORE, RELEASE, LabelRule, frame_labels, keep_frames
 from gripnet.pressure import contact_onset, giver_release
 from gripnet.recording import Recording, load_recording, read_meta, save_recording
+from gripnet.rules.labels import HOLD, IGNORE, RELEASE, LabelRule, frame_labels, keep_frames
 from gripnet.sensors import layout_from_mask
 
 
@@ -139,7 +139,7 @@ def test_label_window_is_the_datasets_and_later_imports_use_it(tmp_path, capsys)
     import json
 
     from gripnet.cli import main
-    from gripnet.io.importer import build_meta, import_recording
+    from gripnet.pipelines.importer import build_meta, import_recording
 
     ds = tmp_path / "ds"
     lay = layout_from_mask(np.ones((3, 4), bool), fps=100.0)

@@ -45,7 +45,7 @@ def _user_data(tmp_path: Path) -> Path:
 
 def _check_glove(data) -> None:
     assert data.path == "/data/glove" and data.time_subsample == 5
-    assert data._target_ == "gripnet.data.datamodule.GripDataModule" and data.synth is None
+    assert data._target_ == "gripnet.pipelines.datamodule.GripDataModule" and data.synth is None
 
 
 def test_config_path_prefers_the_checkout_then_the_package(monkeypatch, tmp_path):

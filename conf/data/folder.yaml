@@ -1,7 +1,7 @@
 # Your own labelled dataset folder (manifest.csv + recording folders, labelled with
 # `gripnet label`): gripnet-train data=folder data.path=/path/to/dataset
 # Instantiate with: hydra.utils.instantiate(cfg.data, split=cfg.split, _convert_="all")
-_target_: gripnet.data.datamodule.GripDataModule
+_target_: gripnet.pipelines.datamodule.GripDataModule
 path: ???
 synth: null
 window:                  # causal window of the last k frames, stride frames apart; null: single frames [rows, cols]

@@ -2,7 +2,7 @@
 # locations, Table 2 gesture settings, 60 s at 100 Hz). Generated (`gripnet synth --preset
 # paper`) and labelled on first use. Synthetic: never compare its numbers with the paper's.
 # Instantiate with: hydra.utils.instantiate(cfg.data, split=cfg.split, _convert_="all")
-_target_: gripnet.data.datamodule.GripDataModule
+_target_: gripnet.pipelines.datamodule.GripDataModule
 path: ${paths.data_dir}/synthetic_paper
 synth:
   preset: paper

@@ -2,7 +2,7 @@
 # tiny`) and labelled (`gripnet label`) on first use if the folder does not exist yet.
 # Synthetic: never compare its numbers with the paper's.
 # Instantiate with: hydra.utils.instantiate(cfg.data, split=cfg.split, _convert_="all")
-_target_: gripnet.data.datamodule.GripDataModule
+_target_: gripnet.pipelines.datamodule.GripDataModule
 path: ${paths.data_dir}/synthetic_tiny          # the folder `gripnet quickstart` makes
 synth:
   preset: tiny

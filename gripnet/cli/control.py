@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.cli._common import FORMAT_HELP
-from gripnet.control.policy import DEFAULT_PERIOD_S
+from gripnet.rules.policy import DEFAULT_PERIOD_S
 
 DESCRIPTION = """\
 Every --period seconds take the newest frames, check them, classify, apply the release policy

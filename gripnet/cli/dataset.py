@@ -140,7 +140,7 @@ def _validate(args: argparse.Namespace) -> int:
 def _add(args: argparse.Namespace) -> int:
     from gripnet.data.manifest import DatasetFolder
     from gripnet.errors import DatasetError
-    from gripnet.io.importer import existing_hashes, frames_hash
+    from gripnet.pipelines.importer import existing_hashes, frames_hash
     from gripnet.recording import load_recording
 
     if args.id and len(args.recordings) > 1:

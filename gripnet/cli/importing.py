@@ -151,7 +151,7 @@ def register(subparsers: Any) -> None:
 def _audio(args: argparse.Namespace) -> tuple[Any, int | None]:
     if args.audio is None:
         return None, None
-    from gripnet.io.wav import read_wav
+    from gripnet.wav import read_wav
 
     return read_wav(args.audio)
 
@@ -167,7 +167,7 @@ def _finish(
     labels: Any = None,
     warnings: Sequence[str] = (),
 ) -> int:
-    from gripnet.io.importer import import_recording, mirror
+    from gripnet.pipelines.importer import import_recording, mirror
 
     for w in warnings:
         print(f"warning   {w}")
@@ -201,8 +201,8 @@ def _finish(
 
 
 def _run_tekscan(args: argparse.Namespace) -> int:
-    from gripnet.io.importer import build_meta, parse_meta_pairs
     from gripnet.io.tekscan import read_tekscan
+    from gripnet.pipelines.importer import build_meta, parse_meta_pairs
 
     movie = read_tekscan(args.file, units=args.units, allow_truncated=args.allow_truncated)
     meta = build_meta(
@@ -218,7 +218,7 @@ def _run_tekscan(args: argparse.Namespace) -> int:
 
 def _run_arrays(args: argparse.Namespace) -> int:
     from gripnet.io.arrays import apply_mask, default_mask, read_frames, read_labels, read_mask
-    from gripnet.io.importer import build_meta, parse_meta_pairs
+    from gripnet.pipelines.importer import build_meta, parse_meta_pairs
     from gripnet.sensors import convert_pressure, layout_from_mask, normalise_unit
 
     frames = read_frames(args.frames, args.key, axes=args.axes, fps=args.fps)
@@ -242,8 +242,8 @@ def _run_arrays(args: argparse.Namespace) -> int:
 
 
 def _run_rosbag(args: argparse.Namespace) -> int:
-    from gripnet.io.importer import build_meta, parse_meta_pairs
     from gripnet.io.rosbag import read_rosbag
+    from gripnet.pipelines.importer import build_meta, parse_meta_pairs
     from gripnet.sensors import layout_from_mask, normalise_unit
 
     movie = read_rosbag(args.bag, args.topic, audio_topic=args.audio_topic)

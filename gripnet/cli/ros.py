@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.cli._common import FORMAT_HELP
-from gripnet.control.policy import DEFAULT_PERIOD_S
+from gripnet.rules.policy import DEFAULT_PERIOD_S
 
 
 def register(subparsers: Any) -> None:

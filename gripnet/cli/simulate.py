@@ -26,7 +26,7 @@ comparable with the paper's numbers, which are from real people.
 
 
 def register(subparsers: Any) -> None:
-    from gripnet.control.simulate import DEFAULT_LATE_BOUND_S, DEFAULT_TOLERANCE_S, WORLDS
+    from gripnet.pipelines.simulate import DEFAULT_LATE_BOUND_S, DEFAULT_TOLERANCE_S, WORLDS
 
     p = subparsers.add_parser(
         "simulate",
@@ -76,8 +76,8 @@ def _run(args: argparse.Namespace) -> int:
     from gripnet.atomic import write_json_atomic
     from gripnet.cli._common import progress_factory
     from gripnet.control.setup import limit_threads
-    from gripnet.control.simulate import OUTCOMES, simulate
     from gripnet.deploy.loader import load_classifier
+    from gripnet.pipelines.simulate import OUTCOMES, simulate
 
     limit_threads(args.threads)
     model = load_classifier(

@@ -1,7 +1,7 @@
 """The release controller: the loop of Table 3, holding whenever anything is in doubt.
 
 Every control period the controller takes the newest frames, checks them, classifies the
-window, applies the :class:`~gripnet.control.policy.ReleasePolicy` and emits one decision::
+window, applies the :class:`~gripnet.rules.policy.ReleasePolicy` and emits one decision::
 
     {"t": 12.25, "decision": "hold", "p_release": 0.03, "latency_ms": 0.21,
      "warnings": [], "frame_t": 12.25, "released_at": null, "model_warnings": []}
@@ -51,7 +51,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gripnet.control.policy import DEFAULT_PERIOD_S, PolicyConfig, ReleasePolicy
+from gripnet.rules.policy import DEFAULT_PERIOD_S, PolicyConfig, ReleasePolicy
 from gripnet.sensors import SensorLayout
 
 # Contact (for the minimum wait) must last this long; a bump of the glove is not contact.

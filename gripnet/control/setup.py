@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 
 from gripnet.control.controller import ControllerConfig, recording_frames
-from gripnet.control.policy import DEFAULT_PERIOD_S
 from gripnet.errors import RecordingError
 from gripnet.recording import FRAMES_FILE, read_meta
+from gripnet.rules.policy import DEFAULT_PERIOD_S
 from gripnet.sensors import SensorLayout, layout_from_mask
 
 # Frames above this multiple of the training data's maximum are out of range: the model has

@@ -134,7 +134,7 @@ def fold_samples(
     """The ``part`` (``train``, ``val`` or ``test``) samples of one fold of ``split``.
 
     ``val`` exists here only for frame-level splits given ``val_fold`` (another fold whose
-    frames are split off training); :class:`gripnet.data.datamodule.GripDataModule` also
+    frames are split off training); :class:`gripnet.pipelines.datamodule.GripDataModule` also
     makes validation sets of whole recordings.
     """
     if part not in PARTS:

@@ -3,7 +3,7 @@
 :class:`DatasetIndex` is what splits, torch datasets and the flat NumPy view are built on. It
 reads each recording's ``meta.json`` and the *header* of its ``frames.npy`` once, takes the
 labels (``labels.npy`` where a recording has one, else the one label rule
-:func:`gripnet.labeling.rule.frame_labels`) and hashes what a split depends on, so that a split
+:func:`gripnet.rules.labels.frame_labels`) and hashes what a split depends on, so that a split
 file made for other data is refused.
 
 Frames are never loaded up front. A :class:`FrameSource` reads rows straight from
@@ -32,8 +32,8 @@ import numpy as np
 from gripnet.data.layouts import describe, layout_key
 from gripnet.data.manifest import DatasetFolder, ManifestRow
 from gripnet.errors import DatasetError, LabelingError, LayoutError, RecordingError
-from gripnet.labeling.rule import frame_labels
 from gripnet.recording import ALLOWED_FRAME_DTYPES, FRAMES_FILE, LABELS_FILE, UNKNOWN, read_meta
+from gripnet.rules.labels import frame_labels
 from gripnet.sensors import SensorLayout
 
 BACKENDS = ("pread", "memmap", "memory")

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gripnet.control.policy import PolicyConfig
 from gripnet.evaluation.events import EventConfig
+from gripnet.rules.policy import PolicyConfig
 
 INNER_METHODS = ("location", "recording", "outside", "none")
 #: ``eval.calibration.group_by``: leave one training ``location`` out (the default), or one

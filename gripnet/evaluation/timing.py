@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gripnet.control.policy import PolicyConfig, ReleasePolicy
 from gripnet.evaluation.events import EventConfig, event_outcome
+from gripnet.rules.policy import PolicyConfig, ReleasePolicy
 
 OUTCOMES = ("unsafe_early", "safe_early", "on_time", "late", "never")
 

@@ -1205,7 +1205,7 @@ def write_tekscan_recording(
         )
     frames = np.asarray(recording.frames)
     if meta.get("mirrored"):  # flipped at import: the source's header describes it unflipped
-        from gripnet.io.importer import mirror
+        from gripnet.pipelines.importer import mirror
 
         frames, layout = mirror(frames, layout, str(meta["mirrored"]))
     if out_units != layout.units:

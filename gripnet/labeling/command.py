@@ -2,7 +2,7 @@
 
 Section 3.2.3 of the paper labels every demonstration by the moment the receiver says a short
 *multi-syllable* word, found in the audio at 0.01 s resolution; the release moment is 0.25 s
-earlier (:mod:`gripnet.labeling.rule`). The paper chose multi-syllable words because their
+earlier (:mod:`gripnet.rules.labels`). The paper chose multi-syllable words because their
 waveform has a distinct pattern (its Fig. 5); this module looks for exactly that pattern --
 two or more voiced, harmonic syllables within about a second -- and refuses to guess when it
 is absent or not unique, because a wrong command time silently mislabels every frame of the

@@ -30,9 +30,9 @@ import numpy as np
 from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import DatasetError, GripnetError, LabelingError
-from gripnet.labeling.rule import RELEASE, LabelRule, keep_frames
 from gripnet.pressure import ContactConfig, contact_onset, pressure_sum
 from gripnet.recording import load_recording, update_meta
+from gripnet.rules.labels import RELEASE, LabelRule, keep_frames
 
 
 @dataclass(frozen=True)

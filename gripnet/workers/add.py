@@ -8,7 +8,7 @@ Each PATH is recognised by what it is:
 * ``.npy`` / ``.npz`` / ``.mat`` -- frames of any glove (``--fps`` needed);
 * anything else -- a Tekscan ASCII movie, with the WAV of the same name beside it as audio.
 
-All go through :func:`gripnet.io.importer.import_recording` (metadata checks, duplicate
+All go through :func:`gripnet.pipelines.importer.import_recording` (metadata checks, duplicate
 refusal, atomic add, labelling).
 """
 
@@ -57,7 +57,7 @@ def add_demonstrations(
     progress: Callable[[Iterable[Any]], Iterable[Any]] = lambda it: it,
 ) -> list[Added]:
     """Import every path (all kinds are checked before the first import)."""
-    from gripnet.io.importer import build_meta, import_recording, parse_meta_pairs
+    from gripnet.pipelines.importer import build_meta, import_recording, parse_meta_pairs
 
     kinds = [(p, _kind(Path(p))) for p in paths]
     pairs = parse_meta_pairs(meta)
@@ -99,7 +99,7 @@ def add_demonstrations(
                 )
                 wav = path.with_suffix(".wav")
                 if wav.is_file():
-                    from gripnet.io.wav import read_wav
+                    from gripnet.wav import read_wav
 
                     audio, rate = read_wav(wav)
             elif kind == "arrays":
