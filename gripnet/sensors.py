@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.errors import LayoutError
+from gripnet.errors import LayoutError, RecordingError
 from gripnet.schemas.recording import LayoutModel
 
 UNITS = ("psi", "kPa", "MPa", "raw")
@@ -238,6 +238,31 @@ TEKSCAN_4256E_REGIONS: dict[str, tuple[int, int, int, int]] = {
     "thenar": (32, 37, 21, 27),
 }
 TEKSCAN_4256E_SHAPE = (46, 52)
+
+MIRRORS = ("rows", "cols")
+
+
+def mirror(frames: np.ndarray, layout: SensorLayout, how: str) -> tuple[np.ndarray, SensorLayout]:
+    """Frames and layout flipped across their ``rows`` (top-bottom) or ``cols`` (left-right).
+
+    A left hand's glove or insole is the mirror image of the right one's: flipped, its
+    recordings share the right hand's layout and can go into one dataset. Region cells move
+    with the flip; the layout keeps its name.
+    """
+    if how not in MIRRORS:
+        raise RecordingError(f"--mirror must be one of {'|'.join(MIRRORS)}, got {how!r}")
+    axis = 0 if how == "rows" else 1
+    rows, cols = layout.shape
+    grid = np.arange(rows * cols).reshape(rows, cols)
+    moved = np.flip(grid, axis=axis).ravel()  # new flat index j holds old cell moved[j]
+    where = np.empty_like(moved)
+    where[moved] = np.arange(moved.size)  # old cell -> its new flat index
+    regions = {k: np.sort(where[np.asarray(v, np.int64)]) for k, v in layout.regions.items()}
+    flipped = SensorLayout(
+        layout.name, np.flip(layout.mask, axis=axis).copy(), regions, layout.units, layout.fps
+    )
+    return np.ascontiguousarray(np.flip(frames, axis=axis + 1)), flipped
+
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 

@@ -596,8 +596,7 @@ def test_info_and_validate_agree_on_layouts_and_mirror_brings_a_left_hand_over(t
 
 
 def test_mirror_moves_region_cells_with_the_frames():
-    from gripnet.pipelines.importer import mirror
-    from gripnet.sensors import tekscan_4256e_52x46
+    from gripnet.sensors import mirror, tekscan_4256e_52x46
 
     lay = tekscan_4256e_52x46()
     frames = np.random.default_rng(0).random((3, *lay.shape)).astype(np.float32) * lay.mask

@@ -167,7 +167,8 @@ def _finish(
     labels: Any = None,
     warnings: Sequence[str] = (),
 ) -> int:
-    from gripnet.pipelines.importer import import_recording, mirror
+    from gripnet.pipelines.importer import import_recording
+    from gripnet.sensors import mirror
 
     for w in warnings:
         print(f"warning   {w}")

@@ -62,6 +62,7 @@ from gripnet.sensors import (
     SensorLayout,
     convert_pressure,
     layout_from_mask,
+    mirror,
     normalise_unit,
 )
 
@@ -1205,8 +1206,6 @@ def write_tekscan_recording(
         )
     frames = np.asarray(recording.frames)
     if meta.get("mirrored"):  # flipped at import: the source's header describes it unflipped
-        from gripnet.pipelines.importer import mirror
-
         frames, layout = mirror(frames, layout, str(meta["mirrored"]))
     if out_units != layout.units:
         converted = np.asarray(convert_pressure(frames, layout.units, out_units), np.float32)

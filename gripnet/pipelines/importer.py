@@ -161,31 +161,6 @@ def align_audio(
     return audio[:need].astype(np.float32)
 
 
-MIRRORS = ("rows", "cols")
-
-
-def mirror(frames: np.ndarray, layout: SensorLayout, how: str) -> tuple[np.ndarray, SensorLayout]:
-    """Frames and layout flipped across their ``rows`` (top-bottom) or ``cols`` (left-right).
-
-    A left hand's glove or insole is the mirror image of the right one's: flipped, its
-    recordings share the right hand's layout and can go into one dataset. Region cells move
-    with the flip; the layout keeps its name.
-    """
-    if how not in MIRRORS:
-        raise RecordingError(f"--mirror must be one of {'|'.join(MIRRORS)}, got {how!r}")
-    axis = 0 if how == "rows" else 1
-    rows, cols = layout.shape
-    grid = np.arange(rows * cols).reshape(rows, cols)
-    moved = np.flip(grid, axis=axis).ravel()  # new flat index j holds old cell moved[j]
-    where = np.empty_like(moved)
-    where[moved] = np.arange(moved.size)  # old cell -> its new flat index
-    regions = {k: np.sort(where[np.asarray(v, np.int64)]) for k, v in layout.regions.items()}
-    flipped = SensorLayout(
-        layout.name, np.flip(layout.mask, axis=axis).copy(), regions, layout.units, layout.fps
-    )
-    return np.ascontiguousarray(np.flip(frames, axis=axis + 1)), flipped
-
-
 def frames_hash(frames: np.ndarray) -> str:
     """Content hash of a movie as stored (compact dtype, shape): equal data, equal hash."""
     arr = compact_frames(np.asarray(frames))
