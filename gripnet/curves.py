@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 
 from gripnet.atomic import json_safe, write_json_atomic
+from gripnet.configs import plain_config
 from gripnet.data.datasets import Samples
 from gripnet.evaluation.metrics import classification_metrics
-from gripnet.experiment import FoldPlan, _plain
+from gripnet.experiment import FoldPlan
 from gripnet.models.classifier import GripClassifier
 from gripnet.models.registry import model_spec
 
@@ -89,7 +90,7 @@ def run_curve(cfg: Any, output_dir: str | Path, task: str) -> dict[str, Any]:
     tcfg = cfg.curves
     values = [float(v) for v in (tcfg.ratios if task == "guess_ratio" else tcfg.lengths_s)]
     plan = FoldPlan(cfg, spec)
-    trainer = _plain(cfg.trainer)
+    trainer = plain_config(cfg.trainer)
     per_value: dict[float, list[dict[str, float]]] = {v: [] for v in values}
     for f, _fold, train, val, test in plan:
         y_train = train.labels(plan.index)

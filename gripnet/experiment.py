@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
+from gripnet.configs import plain_config as _plain
 from gripnet.data.datasets import Samples, fold_samples, select_samples
 from gripnet.errors import GripnetError
 from gripnet.evaluation.calibration import CalibrationConfig
@@ -50,14 +51,6 @@ from gripnet.schemas.metrics import AT_05, EVENTS_AT_05, METRICS_FILE, RELEASE_A
 log = logging.getLogger(__name__)
 
 PREDICTIONS_FILE = "predictions.csv"
-
-
-def _plain(cfg: Any) -> Any:
-    from omegaconf import DictConfig, ListConfig, OmegaConf
-
-    if isinstance(cfg, DictConfig | ListConfig):
-        return OmegaConf.to_container(cfg, resolve=True)
-    return cfg
 
 
 def _nanstats(values: list[float]) -> tuple[float, float]:
