@@ -1,3 +1,19 @@
-"""gripnet: teach a robot when to let go, from tactile-glove handover demonstrations."""
+"""gripnet: teach a robot when to let go, from tactile-glove handover demonstrations.
+
+Package layers, top first; a module imports only from its own layer and the layers below
+(``scripts/import_layers.py`` holds the list and checks it, ``tests/test_layers.py`` runs it):
+
+* entry -- ``cli``, ``train``, ``__main__``: parse, compose, call the layer below;
+* pipelines -- ``pipelines`` (import and label, the training data module, virtual trials),
+  ``workers``, ``deploy`` (export), ``report``, ``ros``, ``experiment``, ``curves``,
+  ``search``: flows that span several stages;
+* stages -- ``data``, ``models``, ``control``, ``io``, ``labeling``, ``synth``,
+  ``evaluation``, ``replays``, ``safety``, ``profiling``: one step of the flow each;
+* core -- ``recording``, ``wav``, ``sensors``, ``pressure``, ``schemas``;
+* base -- ``rules`` (the label rule, the release policy), ``catalog``, ``configs``,
+  ``templates``, ``atomic``, ``progress``, ``errors``.
+
+Units of one layer may import each other, never in a cycle.
+"""
 
 __version__ = "0.1.0"

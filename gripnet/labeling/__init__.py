@@ -1,1 +1,4 @@
-"""Labelling: find the spoken command, apply the label rule, find contact onset."""
+"""Labelling: find the spoken command, find contact onset, label recordings and datasets.
+
+The label rule itself (events -> per-frame labels) is :mod:`gripnet.rules.labels`.
+"""

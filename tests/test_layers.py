@@ -1,0 +1,114 @@
+"""Layers that only point down: gripnet's import graph against scripts/import_layers.py."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from textwrap import dedent
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "import_layers.py"
+
+
+@pytest.fixture(scope="module")
+def il():
+    spec = importlib.util.spec_from_file_location("import_layers", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["import_layers"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def report(il):
+    return il.check()
+
+
+def test_no_upward_import_no_cycle_no_private_name(il, report):
+    assert report.ok, "\n" + il.format_report(report)
+
+
+def test_every_unit_has_exactly_one_layer(il):
+    placed = [u for _, units in il.LAYERS for u in units]
+    assert len(placed) == len(set(placed)), "a unit is in two layers"
+    assert il.units() <= set(placed)
+
+
+@pytest.mark.parametrize(
+    ("src", "dst"),
+    [
+        ("data", "labeling"),  # the label rule is gripnet.rules.labels
+        ("data", "synth"),  # synthesise-on-first-use is gripnet.pipelines.datamodule
+        ("recording", "io"),  # WAV audio is gripnet.wav
+        ("io", "data"),  # importing into a dataset is gripnet.pipelines.importer
+        ("io", "labeling"),
+        ("evaluation", "control"),  # the release policy is gripnet.rules.policy
+        ("control", "synth"),  # virtual trials are gripnet.pipelines.simulate
+        ("control", "evaluation"),
+        ("workers", "train"),  # workers compose through gripnet.configs
+    ],
+)
+def test_the_knots_stay_undone(report, src, dst):
+    """Named, so that moving a unit to another layer cannot quietly bring one back."""
+    assert dst not in report.edges.get(src, set())
+
+
+def test_the_rules_sit_at_the_bottom(il, report):
+    base = dict(il.LAYERS)["base"]
+    assert "rules" in base
+    assert report.edges.get("rules", set()) <= set(base)
+
+
+def _package(root: Path, files: dict[str, str]) -> Path:
+    pkg = root / "gripnet"
+    for rel, text in {"__init__.py": "", **files}.items():
+        path = pkg / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(dedent(text), encoding="utf-8")
+    return pkg
+
+
+LAYERS = (("top", ("high",)), ("middle", ("mid", "side")), ("bottom", ("low", "gripnet")))
+
+
+def test_the_check_finds_each_kind_of_violation(il, tmp_path):
+    pkg = _package(
+        tmp_path,
+        {
+            "high.py": "from gripnet.mid.a import f\n",
+            "mid/__init__.py": "",
+            "mid/a.py": "def f():\n    from gripnet import high\n",  # deferred, still upward
+            "mid/b.py": "from gripnet.side import _secret\n",  # private, and a cycle
+            "side.py": "from . import mid\n_secret = 1\n",  # relative import of mid
+            "low.py": "import importlib\nimportlib.import_module('gripnet.high')\n",
+            "stray.py": "",
+        },
+    )
+    report = il.check(pkg, LAYERS)
+    upward = sorted((imp.module, imp.target) for imp, _, _ in report.upward)
+    assert upward == [("gripnet.low", "gripnet.high"), ("gripnet.mid.a", "gripnet.high")]
+    assert report.cycles == [["high", "mid", "side"]]
+    assert [(i.module, i.target) for i in report.private] == [
+        ("gripnet.mid.b", "gripnet.side._secret")
+    ]
+    assert report.unplaced == ["stray"]
+    assert not report.ok
+    text = il.format_report(report, pkg)
+    assert "upward import (middle -> top): gripnet/mid/a.py:2 imports gripnet.high" in text
+
+
+def test_a_clean_package_passes(il, tmp_path):
+    pkg = _package(
+        tmp_path,
+        {
+            "high.py": "from gripnet.mid import g\nfrom gripnet import __version__\n",
+            "mid.py": "from gripnet.low import x\nfrom gripnet.side import y\ng = x + y\n",
+            "side.py": "from gripnet.low import x\ny = x\n",
+            "low.py": "x = 1\n",
+        },
+    )
+    report = il.check(pkg, LAYERS)
+    assert report.ok, il.format_report(report, pkg)
+    assert report.edges == {"high": {"mid", "gripnet"}, "mid": {"low", "side"}, "side": {"low"}}
