@@ -12,8 +12,6 @@ configs on top with ``--config-dir DIR`` or ``hydra.searchpath=[file://DIR]``.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -39,41 +37,6 @@ def config_path() -> str:
     return str(conf) if conf is not None else f"pkg://{CONFIG_PACKAGE}"
 
 
-@contextmanager
-def initialize_configs() -> Iterator[None]:
-    """Hydra's compose API set up on :func:`config_path` (clears any global Hydra state)."""
-    from hydra import initialize_config_dir, initialize_config_module
-    from hydra.core.global_hydra import GlobalHydra
-
-    from gripnet.configstore import register_configs
-
-    register_configs()  # conf/train.yaml's defaults name them
-    GlobalHydra.instance().clear()
-    where = config_path()
-    ctx: Any
-    try:
-        if where.startswith("pkg://"):
-            ctx = initialize_config_module(config_module=where[len("pkg://") :], version_base="1.3")
-        else:
-            ctx = initialize_config_dir(config_dir=where, version_base="1.3")
-        with ctx:
-            yield
-    finally:
-        GlobalHydra.instance().clear()
-
-
-def compose_train(overrides: Sequence[str] = (), *, return_hydra_config: bool = False) -> Any:
-    """``conf/train.yaml`` with ``overrides`` (``hydra.searchpath=[...]`` adds user folders)."""
-    from hydra import compose
-
-    with initialize_configs():
-        return compose(
-            config_name="train",
-            overrides=list(overrides),
-            return_hydra_config=return_hydra_config,
-        )
-
-
 def read_config(relative: str) -> Any:
     """One YAML file of the primary config location (e.g. ``model/svm.yaml``), as a DictConfig.
 
@@ -94,3 +57,16 @@ def read_config(relative: str) -> Any:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such config")
     return OmegaConf.load(path)
+
+
+def plain_config(cfg: Any) -> Any:
+    """An OmegaConf config as plain dicts and lists (interpolations resolved); else ``cfg``.
+
+    Library code that Hydra configs reach (fold loops, curves, metrics) passes such plain
+    values on, so that they pickle, print and compare like the dicts a test passes in.
+    """
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    if isinstance(cfg, DictConfig | ListConfig):
+        return OmegaConf.to_container(cfg, resolve=True)
+    return cfg

@@ -1,7 +1,7 @@
 """gripnet's structured configs: the dataclasses the code uses, registered in Hydra's ConfigStore.
 
 ``conf/train.yaml`` puts ``gripnet/eval`` under ``eval`` first in its defaults list, so that
-``eval.policy`` is checked against :class:`~gripnet.control.policy.PolicyConfig`,
+``eval.policy`` is checked against :class:`~gripnet.rules.policy.PolicyConfig`,
 ``eval.timing`` against :class:`~gripnet.evaluation.timing.TimingConfig` and
 ``eval.calibration`` against :class:`~gripnet.evaluation.calibration.CalibrationConfig`, in
 YAML and on the command line alike: an unknown key or a value of the wrong type fails when the
@@ -16,24 +16,28 @@ the policy's ``threshold`` is chosen per fold by calibration, never set by a run
 The ConfigStore lives in memory, so this works the same whether the YAML comes from a source
 checkout, the wheel (``pkg://gripnet.conf``) or a user's ``--config-dir``;
 :func:`register_configs` runs before anything composes (``gripnet-train``,
-:func:`gripnet.configs.initialize_configs`).
+:func:`initialize_configs`, :func:`compose_train`). They live here rather than in
+:mod:`gripnet.configs`, which the model registry reads shipped configs through: registering
+needs the dataclasses of the stages, and the config locations sit below them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import MISSING, dataclass, field
 from typing import Any, TypeVar
 
 from omegaconf import MISSING as REQUIRED
 from omegaconf import DictConfig, OmegaConf
 
-from gripnet.control.policy import PolicyConfig
+from gripnet.configs import config_path
 from gripnet.evaluation.calibration import CalibrationConfig
 from gripnet.evaluation.timing import TimingConfig
 from gripnet.labeling.command import CommandDetectorConfig
+from gripnet.rules.policy import PolicyConfig
 
 T = TypeVar("T")
 
@@ -121,3 +125,37 @@ def to_dataclass(
             f"{(schema or cls).__name__}: unknown settings {unknown}; known: {', '.join(sorted(names))}"
         )
     return cls(**{str(k): tuple(v) if isinstance(v, list) else v for k, v in plain.items()})
+
+
+@contextmanager
+def initialize_configs() -> Iterator[None]:
+    """Hydra's compose API set up on :func:`~gripnet.configs.config_path`, with the structured
+    configs registered (clears any global Hydra state)."""
+    from hydra import initialize_config_dir, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    register_configs()  # conf/train.yaml's defaults name them
+    GlobalHydra.instance().clear()
+    where = config_path()
+    ctx: Any
+    try:
+        if where.startswith("pkg://"):
+            ctx = initialize_config_module(config_module=where[len("pkg://") :], version_base="1.3")
+        else:
+            ctx = initialize_config_dir(config_dir=where, version_base="1.3")
+        with ctx:
+            yield
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def compose_train(overrides: Sequence[str] = (), *, return_hydra_config: bool = False) -> Any:
+    """``conf/train.yaml`` with ``overrides`` (``hydra.searchpath=[...]`` adds user folders)."""
+    from hydra import compose
+
+    with initialize_configs():
+        return compose(
+            config_name="train",
+            overrides=list(overrides),
+            return_hydra_config=return_hydra_config,
+        )

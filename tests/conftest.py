@@ -6,7 +6,7 @@ it instead of its own ``initialize``/``compose`` block.
 
 ``make_labelled_dataset`` writes a dataset folder of short recordings (default 20 Hz, 4 s) on a
 small 6 x 5 layout with masked cells, each labelled through ``events.release_s`` and a
-``labeling.rule`` so that :func:`gripnet.labeling.rule.frame_labels` works. Reuse it for any
+``labeling.rule`` so that :func:`gripnet.rules.labels.frame_labels` works. Reuse it for any
 test that needs a dataset; build your own (``tmp_path``) when a test edits the data.
 """
 
@@ -121,13 +121,14 @@ CONF = Path(__file__).resolve().parent.parent / "conf"
 def compose_config() -> Iterator[Callable[..., Any]]:
     """``compose(overrides, config_name="train", return_hydra_config=False)`` on ``conf/``.
 
-    Composes as ``gripnet-train`` does (:func:`gripnet.configs.initialize_configs`: the
+    Composes as ``gripnet-train`` does (:func:`gripnet.configstore.initialize_configs`: the
     checkout's ``conf/`` and gripnet's structured configs), each call in a fresh Hydra.
     """
     from hydra import compose
     from hydra.core.global_hydra import GlobalHydra
 
-    from gripnet.configs import config_path, initialize_configs
+    from gripnet.configs import config_path
+    from gripnet.configstore import initialize_configs
 
     assert Path(config_path()) == CONF, "tests compose this checkout's conf/"
 

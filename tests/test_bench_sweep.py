@@ -38,7 +38,9 @@ def test_the_previous_window_path_builds_the_same_windows(bench, labelled_index)
 
 def _run(folder: Path, *, p: float, seconds: float) -> Path:
     folder.mkdir(parents=True)
-    (folder / "predictions.csv").write_text(f"fold,recording,time_s,label,p_release\n0,r,0.0,0,{p}\n")
+    (folder / "predictions.csv").write_text(
+        f"fold,recording,time_s,label,p_release\n0,r,0.0,0,{p}\n"
+    )
     (folder / "calibration.json").write_text("[]")
     (folder / "release_timing.json").write_text("[]")
     metrics = {

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from gripnet import configs
+from gripnet import configs, configstore
 
 ROOT = Path(__file__).resolve().parent.parent
 CONF = ROOT / "conf"
@@ -45,7 +45,7 @@ def _user_data(tmp_path: Path) -> Path:
 
 def _check_glove(data) -> None:
     assert data.path == "/data/glove" and data.time_subsample == 5
-    assert data._target_ == "gripnet.data.datamodule.GripDataModule" and data.synth is None
+    assert data._target_ == "gripnet.pipelines.datamodule.GripDataModule" and data.synth is None
 
 
 def test_config_path_prefers_the_checkout_then_the_package(monkeypatch, tmp_path):
@@ -59,12 +59,12 @@ def test_config_path_prefers_the_checkout_then_the_package(monkeypatch, tmp_path
 
 
 def test_compose_from_the_package_with_a_user_search_path(installed_layout, tmp_path):
-    cfg = configs.compose_train(["model=svm"])
+    cfg = configstore.compose_train(["model=svm"])
     assert cfg.model.name == "svm" and cfg.data.synth.preset == "tiny"
     mine = _user_data(tmp_path)
     with pytest.raises(Exception, match="glove"):
-        configs.compose_train(["data=glove"])
-    cfg = configs.compose_train([f"hydra.searchpath=[file://{mine}]", "data=glove"])
+        configstore.compose_train(["data=glove"])
+    cfg = configstore.compose_train([f"hydra.searchpath=[file://{mine}]", "data=glove"])
     _check_glove(cfg.data)
     assert cfg.split.kind == "location"
 
@@ -74,22 +74,22 @@ def test_configs_from_the_package_are_type_checked_and_name_the_models(installed
     nothing but ``pkg://gripnet.conf`` holds the YAML."""
     from hydra.errors import ConfigCompositionException
 
-    from gripnet.control.policy import DEFAULT_PERIOD_S
     from gripnet.models.registry import model_spec, shipped_model
+    from gripnet.rules.policy import DEFAULT_PERIOD_S
 
     assert configs.config_path() == "pkg://gripnet.conf"
-    cfg = configs.compose_train(["model=cnn"])
+    cfg = configstore.compose_train(["model=cnn"])
     assert cfg.eval.policy.period_s == DEFAULT_PERIOD_S
     assert model_spec(cfg.model).optimizer["_target_"] == "torch.optim.AdamW"
     with pytest.raises(ConfigCompositionException):
-        configs.compose_train(["eval.policy.k_consecutive=two"])
+        configstore.compose_train(["eval.policy.k_consecutive=two"])
     assert shipped_model("svm") == ("sklearn", "gripnet.models.sklearn_models.make_svm")
     assert model_spec({"name": "svm"}).target == "gripnet.models.sklearn_models.make_svm"
 
 
 def test_default_folders_are_relative_to_the_working_directory(installed_layout, monkeypatch):
     monkeypatch.delenv("GRIPNET_ROOT", raising=False)
-    cfg = configs.compose_train(return_hydra_config=True)
+    cfg = configstore.compose_train(return_hydra_config=True)
     assert cfg.paths.data_dir == "./datasets"
     assert cfg.data.path == "./datasets/synthetic_tiny"
     assert cfg.hydra.run.dir.startswith("./outputs/")

@@ -56,9 +56,9 @@ def test_eval_policy_and_timing_defaults_are_the_dataclasses(compose_config):
 
     from omegaconf import OmegaConf
 
-    from gripnet.control.policy import PolicyConfig
     from gripnet.evaluation.timing import TimingConfig
     from gripnet.experiment import policy_config, timing_config
+    from gripnet.rules.policy import PolicyConfig
 
     cfg = compose_config()
     policy = {k: v for k, v in asdict(PolicyConfig()).items() if k != "threshold"}

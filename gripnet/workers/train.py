@@ -90,7 +90,7 @@ def readiness(index: DatasetIndex) -> Readiness:
 
 
 def _compose(overrides: Sequence[str]) -> Any:
-    from gripnet.configs import compose_train
+    from gripnet.configstore import compose_train
 
     return compose_train(overrides)
 
