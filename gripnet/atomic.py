@@ -328,20 +328,26 @@ def exclusive_lock(path: str | os.PathLike[str], what: str = "") -> Iterator[Non
                 held.fd = None
 
 
-def read_json_object(path: str | os.PathLike[str], error: type[Exception]) -> dict[str, Any]:
-    """The JSON object in ``path``; anything else raises ``error`` naming the file and line.
-
-    Callers check that the file exists first, with a hint of their own about what it is.
-    """
+def read_json(path: str | os.PathLike[str], error: type[Exception]) -> Any:
+    """The JSON value in ``path``; unreadable or invalid JSON raises ``error`` naming the file
+    and line."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise error(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
     except UnicodeDecodeError:
         raise error(f"{path}: not a text file (corrupt?)") from None
     except OSError as exc:
         raise error(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def read_json_object(path: str | os.PathLike[str], error: type[Exception]) -> dict[str, Any]:
+    """The JSON object in ``path``; anything else raises ``error`` naming the file and line.
+
+    Callers check that the file exists first, with a hint of their own about what it is.
+    """
+    data = read_json(path, error)
     if not isinstance(data, dict):
         raise error(f"{path}: must hold a JSON object")
     return data

@@ -12,13 +12,14 @@ import math
 import os
 import re
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, TypeVar
+from typing import Annotated, Any, ClassVar, Generic, TypeVar
 
 from pydantic import (
     AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
+    RootModel,
     StrictBool,
     StrictFloat,
     StrictInt,
@@ -26,7 +27,7 @@ from pydantic import (
     ValidationError,
 )
 
-from gripnet.atomic import read_json_object, write_json_atomic
+from gripnet.atomic import read_json, read_json_object, write_json_atomic
 
 # JSON scalars as gripnet writes them: a number is never a string or a bool, and an integer
 # stays an integer (``int | float`` keeps ``100`` as ``100`` where ``float`` would write
@@ -68,6 +69,8 @@ def omitted(**kwargs: Any) -> Any:
 
 M = TypeVar("M", bound="FileModel")
 P = TypeVar("P", bound="Part")
+L = TypeVar("L", bound="ListFile[Any]")
+RowT = TypeVar("RowT", bound="Part")
 
 
 class Part(BaseModel):
@@ -83,6 +86,10 @@ class Part(BaseModel):
             return cls.model_validate(data)
         except ValidationError as exc:
             raise error(f"{source}: {describe(exc)}") from None
+
+    def dump(self) -> dict[str, Any]:
+        """The JSON object: the keys that were given, in declaration order."""
+        return self.model_dump(mode="json", exclude_unset=True, by_alias=True)
 
 
 class FileModel(Part):
@@ -104,15 +111,63 @@ class FileModel(Part):
         current = cls.model_fields["schema_version"].default
         return cls.parse({**data, "schema_version": current}, source, error)
 
-    def dump(self) -> dict[str, Any]:
-        """The JSON object: the keys that were given, in declaration order."""
-        return self.model_dump(mode="json", exclude_unset=True, by_alias=True)
-
     def write(
         self, path: str | os.PathLike[str], *, indent: int = 2, sort_keys: bool = False
     ) -> Path:
         """Write the file atomically (a reader sees the old file or the new one)."""
         return write_json_atomic(path, self.dump(), indent=indent, sort_keys=sort_keys)
+
+
+class ListFile(RootModel[list[RowT]], Generic[RowT]):
+    """A file that is a JSON list of rows (each row a :class:`Part`, so unknown keys are
+    refused there).
+
+    A list has nowhere to carry ``schema_version``, and readers and older sweeps rely on these
+    files being bare lists, so they stay bare lists: a list file is version 1 of its rows' format
+    by being a list, and a format that cannot read version 1 rows needs a new file (or an object
+    around the rows, which every reader tells from a list). Readers read old files unchanged;
+    writers write the same bytes as before the schema existed.
+    """
+
+    model_config = ConfigDict(allow_inf_nan=False)
+
+    #: The file name a schema is documented under (``docs/schemas/NAME.schema.json``).
+    schema_name: ClassVar[str] = ""
+
+    @classmethod
+    def parse(cls: type[L], data: Any, source: str, error: type[Exception]) -> L:
+        """``data`` checked against this schema; a mismatch raises ``error`` naming ``source``,
+        the row and the field."""
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            first = exc.errors(include_url=False)[0]["loc"]
+            if first and isinstance(first[0], int):
+                raise error(f"{source}: row {first[0]}: {describe(exc, skip=1)}") from None
+            raise error(f"{source}: {describe(exc)}") from None
+
+    @classmethod
+    def read(cls: type[L], path: str | os.PathLike[str], error: type[Exception]) -> L:
+        """The checked rows of JSON file ``path`` (the caller checks that it exists)."""
+        return cls.parse(read_json(path, error), str(path), error)
+
+    @classmethod
+    def build(cls: type[L], data: Any, source: str, error: type[Exception]) -> L:
+        """What a writer writes: ``data``, checked (a list file has no version to set)."""
+        return cls.parse(data, source, error)
+
+    @property
+    def rows(self) -> list[RowT]:
+        return self.root
+
+    def dump(self) -> list[dict[str, Any]]:
+        """The JSON list: each row's keys that were given, in declaration order."""
+        rows: list[dict[str, Any]] = self.model_dump(mode="json", exclude_unset=True, by_alias=True)
+        return rows
+
+    def write(self, path: str | os.PathLike[str], *, indent: int = 2) -> Path:
+        """Write the file atomically (a reader sees the old file or the new one)."""
+        return write_json_atomic(path, self.dump(), indent=indent)
 
 
 # The location steps pydantic adds for the member of a union it tried (``int``, ``float``,
@@ -121,9 +176,9 @@ _UNION_TAG = re.compile(r"^([a-z-]+(\[.*\])?|[A-Z]\w*)$")
 _FIELD = re.compile(r"^[a-z_][a-z0-9_.]*$")
 
 
-def _location(err: Any) -> str:
+def _location(err: Any, skip: int = 0) -> str:
     parts = []
-    for p in err["loc"]:
+    for p in err["loc"][skip:]:
         if isinstance(p, str) and _UNION_TAG.match(p) and not _FIELD.match(p):
             continue
         if isinstance(p, str) and p in ("int", "float", "str", "bool", "none"):
@@ -161,14 +216,17 @@ def _expected(err: Any) -> str:
     return _EXPECTED.get(kind, str(err["msg"]))
 
 
-def describe(exc: ValidationError) -> str:
+def describe(exc: ValidationError, skip: int = 0) -> str:
     """The first problem of ``exc`` as ``field 'a.b' must be ..., got VALUE``.
 
     The members of a union that all failed at one field become one ``... or ...`` message.
+    ``skip`` leaves out that many leading steps of the location (a list file's row index,
+    which the caller names).
     """
     errors = exc.errors(include_url=False)
-    loc = _location(errors[0])
-    same = [e for e in errors if _location(e) == loc]
+    loc = _location(errors[0], skip)
+    same = [e for e in errors if e["loc"][:skip] == errors[0]["loc"][:skip]]
+    same = [e for e in same if _location(e, skip) == loc]
     kind = same[0]["type"]
     if kind == "missing":
         return f"missing field {loc!r}"
