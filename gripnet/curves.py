@@ -23,12 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import json_safe, write_json_atomic
+from gripnet.atomic import json_safe
 from gripnet.data.datasets import Samples
+from gripnet.errors import GripnetError
 from gripnet.evaluation.metrics import classification_metrics
 from gripnet.experiment import FoldPlan, _plain
 from gripnet.models.classifier import GripClassifier
 from gripnet.models.registry import model_spec
+from gripnet.schemas.curves import CurveFile
 
 log = logging.getLogger(__name__)
 
@@ -152,6 +154,7 @@ def run_curve(cfg: Any, output_dir: str | Path, task: str) -> dict[str, Any]:
     if task == "guess_ratio":
         result["note"] = NO_LABELS_NOTE
         result["method"] = "self-training" if spec.kind == "sklearn" else "pseudo-labelling"
-    result = json_safe(result)
-    write_json_atomic(out / f"{task}.json", result)
-    return result
+    path = out / f"{task}.json"
+    checked = CurveFile.build(json_safe(result), str(path), GripnetError)
+    checked.write(path)
+    return checked.dump()  # what it wrote, schema_version included

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import atomic_path, json_safe, write_json_atomic, write_text_atomic
+from gripnet.atomic import atomic_path, json_safe, write_text_atomic
 from gripnet.control.policy import PolicyConfig
 from gripnet.data.datasets import Samples, fold_samples, select_samples
 from gripnet.errors import GripnetError
@@ -45,7 +45,22 @@ from gripnet.replays import (
     replay_probs,
     side_ids,
 )
-from gripnet.schemas.metrics import AT_05, EVENTS_AT_05, METRICS_FILE, RELEASE_AT_05, MetricsFile
+from gripnet.schemas.metrics import (
+    AT_05,
+    CAPPED,
+    EVENTS_AT_05,
+    METRICS_FILE,
+    RELEASE_AT_05,
+    MetricsFile,
+)
+from gripnet.schemas.run import (
+    CALIBRATION_FILE,
+    MODELS_DIR,
+    RELEASE_TIMING_FILE,
+    CalibrationFile,
+    ReleaseTimingFile,
+    SavedModelFile,
+)
 
 log = logging.getLogger(__name__)
 
@@ -131,13 +146,13 @@ def _evaluate_fold(
     y = test.labels(index)
     res: dict[str, Any] = {
         AT_05: classification_metrics(y, p, 0.5),
-        "capped": classification_metrics(y, p, threshold),
+        CAPPED: classification_metrics(y, p, threshold),
         "inference_ms_per_frame": 1000.0 * infer_s / max(1, len(test)),
     }
     res["per_user"] = {
         str(u): {
             AT_05: classification_metrics(y[users == u], p[users == u], 0.5),
-            "capped": classification_metrics(y[users == u], p[users == u], threshold),
+            CAPPED: classification_metrics(y[users == u], p[users == u], threshold),
         }
         for u in np.unique(users)
     }
@@ -150,7 +165,7 @@ def _evaluate_fold(
             continue
         times, probs = replay_probs(clf, index, rec_pos, policy.period_s)
         replays = {}
-        for name, t in (("capped", threshold), (AT_05, 0.5)):
+        for name, t in ((CAPPED, threshold), (AT_05, 0.5)):
             replays[name] = replay_release(
                 times,
                 probs,
@@ -166,7 +181,7 @@ def _evaluate_fold(
                 "user": str(rec.column("user")),
                 "threshold": threshold,
                 "ready_s": ho.ready_s,
-                **asdict(replays["capped"]),
+                **asdict(replays[CAPPED]),
                 AT_05: asdict(replays[AT_05]),
             }
         )
@@ -424,15 +439,18 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             zip([f] * len(test), ids, np.round(times, 4), y, np.round(p, 5), strict=True)
         )
         tb.scalars(f"{spec.name}/{split.kind}/{AT_05}", res[AT_05], f)
-        tb.scalars(f"{spec.name}/{split.kind}/capped", res["capped"], f)
+        tb.scalars(f"{spec.name}/{split.kind}/{CAPPED}", res[CAPPED], f)
         tb.confusion(f"{spec.name}/{split.kind}/confusion", y, p, 0.5, f)
         if cfg.get("save_models"):
-            _save_model(clf, out / "models" / f"fold{f}")
+            _save_model(clf, out / MODELS_DIR / f"fold{f}")
     tb.close()
     metrics = _aggregate(cfg, spec, split, plan.synthetic, fold_rows, release_rows)
     _write_predictions(out / PREDICTIONS_FILE, pred_rows)
-    write_json_atomic(out / "release_timing.json", json_safe(release_rows))
-    write_json_atomic(out / "calibration.json", json_safe(calibration_rows))
+    for name, schema, rows in (
+        (RELEASE_TIMING_FILE, ReleaseTimingFile, release_rows),
+        (CALIBRATION_FILE, CalibrationFile, calibration_rows),
+    ):
+        schema.build(json_safe(rows), str(out / name), GripnetError).write(out / name)
     checked = MetricsFile.build(json_safe(metrics), str(out / METRICS_FILE), GripnetError)
     checked.write(out / METRICS_FILE)
     metrics["schema_version"] = checked.schema_version  # what the run returns is what it wrote
@@ -454,9 +472,9 @@ def _aggregate(
     std: dict[str, Any] = {}
     for name in METRIC_NAMES:
         agg[name], std[name] = _nanstats([f[AT_05][name] for f in folds])
-    capped = {name: _nanstats([f["capped"][name] for f in folds])[0] for name in METRIC_NAMES}
+    capped = {name: _nanstats([f[CAPPED][name] for f in folds])[0] for name in METRIC_NAMES}
     capped["threshold"] = _nanstats([f["threshold_capped"] for f in folds])[0]
-    agg["capped"] = capped
+    agg[CAPPED] = capped
     agg["std"] = std
     agg["train_time_s"] = float(sum(f["train_time_s"] for f in folds))
     agg["train_time_s_per_fold"] = _nanstats([f["train_time_s"] for f in folds])[0]
@@ -528,6 +546,6 @@ def _save_model(clf: GripClassifier, stem: Path) -> None:
 
         with atomic_path(stem.with_suffix(".pt")) as tmp:
             torch.save(clf.model.state_dict(), tmp)
-    write_json_atomic(
-        stem.with_suffix(".json"), json_safe({"spec": asdict(clf.spec), "seed": clf.seed})
-    )
+    path = stem.with_suffix(".json")
+    info = json_safe({"spec": asdict(clf.spec), "seed": clf.seed})
+    SavedModelFile.build(info, str(path), GripnetError).write(path)

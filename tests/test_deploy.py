@@ -371,7 +371,7 @@ def test_cli_simulate_writes_the_closed_loop_contract(synthetic_export, tmp_path
     args = ["-q", "simulate", "--model", str(exp.folder), "--n", "3", "--seed", "1"]
     assert main([*args, "--world", "same", "--out", str(out)]) == 0
     res = json.loads(out.read_text())
-    assert set(res) == {"summary", "trials"}
+    assert set(res) == {"summary", "trials", "schema_version"} and res["schema_version"] == 1
     s = res["summary"]
     assert {"n", "world", "rates", "ci95", "release_minus_ready_s", "decision_latency_ms"} <= set(s)
     assert s["n"] == 3 and s["world"] == "same" and s["synthetic"] is True

@@ -2,29 +2,37 @@
 write back unchanged, bad files name the file and the field, and ``docs/schemas/`` is current.
 
 ``fixtures/schemas_v0/`` holds files as the writers wrote them before the schemas existed (a
-tiny synthetic dataset, its location split, a two-model sweep, its report and export, one
-enrolled worker), with the temporary folder they were written in replaced by ``/data``.
+tiny synthetic dataset, its label rule and location split, a two-model sweep with its release
+timing, calibration replays and saved-model sidecars, the two curves, its report and export, a
+simulation of the export, one enrolled worker and its training summary), with the temporary
+folder they were written in replaced by ``/data``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import runpy
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from gripnet.data.splits import load_split, save_split
-from gripnet.errors import GripnetError, ModelLoadError, RecordingError, SplitError
+from gripnet.errors import DatasetError, GripnetError, ModelLoadError, RecordingError, SplitError
 from gripnet.recording import read_meta, update_meta
-from gripnet.schemas import FILE_SCHEMAS, json_schema_text
+from gripnet.schemas import FILE_SCHEMAS, ListFile, json_schema_text
+from gripnet.schemas.curves import CurveFile
 from gripnet.schemas.export import ExportManifest
+from gripnet.schemas.labeling import LabelingFile
 from gripnet.schemas.metrics import AT_05, MetricsFile
 from gripnet.schemas.recording import RecordingMeta
+from gripnet.schemas.run import CalibrationFile, ReleaseTimingFile, SavedModelFile
+from gripnet.schemas.simulate import SimulationFile
 from gripnet.schemas.split import SplitFile
 from gripnet.schemas.synth import SynthFile
 from gripnet.schemas.winner import WinnerFile
-from gripnet.schemas.worker import WorkerFile
+from gripnet.schemas.worker import TrainSummary, WorkerFile
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD = Path(__file__).parent / "fixtures" / "schemas_v0"
@@ -37,11 +45,33 @@ OLD_FILES = {
     "winner.json": (WinnerFile, False),
     "manifest.json": (ExportManifest, False),
     "worker.json": (WorkerFile, False),
+    "labeling.json": (LabelingFile, False),
+    "model_fold_sklearn.json": (SavedModelFile, False),
+    "model_fold_torch.json": (SavedModelFile, False),
+    "guess_ratio.json": (CurveFile, False),
+    "demo_length.json": (CurveFile, False),
+    "simulate.json": (SimulationFile, False),
+    "worker_summary.json": (TrainSummary, False),
+}
+# Files that are bare lists of rows: no schema_version, the same bytes before and after.
+OLD_LISTS = {
+    "release_timing.json": ReleaseTimingFile,
+    "calibration.json": CalibrationFile,
 }
 
 
 def test_every_schema_has_an_old_file_here():
-    assert {m for m, _ in OLD_FILES.values()} == set(FILE_SCHEMAS)
+    assert {m for m, _ in OLD_FILES.values()} | set(OLD_LISTS.values()) == set(FILE_SCHEMAS)
+
+
+@pytest.mark.parametrize("name", sorted(OLD_LISTS))
+def test_list_files_from_before_the_schemas_load_and_write_back_byte_identical(name, tmp_path):
+    model = OLD_LISTS[name]
+    text = (OLD / name).read_text(encoding="utf-8")
+    m = model.read(OLD / name, GripnetError)
+    assert m.rows and json.dumps(m.dump(), indent=2) + "\n" == text
+    out = model.build(json.loads(text), name, GripnetError).write(tmp_path / name)
+    assert out.read_text(encoding="utf-8") == text  # still a list: no schema_version anywhere
 
 
 @pytest.mark.parametrize("name", sorted(OLD_FILES))
@@ -80,7 +110,7 @@ def test_an_old_meta_json_loads_and_updates(tmp_path):
     assert meta["events"]["command_s"] == 15.0 and meta["schema_version"] == 1
 
 
-def _bad(name: str, edit) -> dict:
+def _bad(name: str, edit) -> Any:
     data = json.loads((OLD / name).read_text())
     edit(data)
     return data
@@ -150,6 +180,73 @@ def _bad(name: str, edit) -> dict:
             lambda d: d.update(schema_version=2),
             r"field 'schema_version' must be 1, got 2",
         ),
+        (
+            "labeling.json",
+            LabelingFile,
+            lambda d: d["rule"].update(keep_before_s="10"),
+            r"field 'rule.keep_before_s' must be a number, got '10'",
+        ),
+        (
+            "labeling.json",
+            LabelingFile,
+            lambda d: d["rule"].update(keep_befor_s=10.0),
+            r"unknown field 'rule.keep_befor_s'",
+        ),
+        (
+            "model_fold_torch.json",
+            SavedModelFile,
+            lambda d: d["spec"].update(kind="keras"),
+            r"field 'spec.kind' must be 'sklearn' or 'torch', got 'keras'",
+        ),
+        (
+            "guess_ratio.json",
+            CurveFile,
+            lambda d: d.update(lengths_s=[1.0]),
+            r"a curve has exactly one of 'ratios' and 'lengths_s'",
+        ),
+        (
+            "demo_length.json",
+            CurveFile,
+            lambda d: d["accuracy"].append("0.5"),
+            r"field 'accuracy.2' must be a number, got '0.5'",
+        ),
+        (
+            "simulate.json",
+            SimulationFile,
+            lambda d: d["trials"][1].update(outcome="dropped"),
+            r"field 'trials.1.outcome' must be 'success', 'early', 'late' or 'no_release'",
+        ),
+        (
+            "worker_summary.json",
+            TrainSummary,
+            lambda d: d["candidates"][0].pop("qualifies"),
+            r"missing field 'candidates.0.qualifies'",
+        ),
+        (
+            "release_timing.json",
+            ReleaseTimingFile,
+            lambda d: d[2][AT_05].update(outcome="early"),
+            r"row 2: field 'at_0.5.outcome' must be 'unsafe_early', 'safe_early', 'on_time', "
+            r"'late' or 'never', got 'early'",
+        ),
+        (
+            "release_timing.json",
+            ReleaseTimingFile,
+            lambda d: d[0].update(fold="0"),
+            r"row 0: field 'fold' must be a whole number, got '0'",
+        ),
+        (
+            "calibration.json",
+            CalibrationFile,
+            lambda d: d[3].update(early=0.5),
+            r"row 3: unknown field 'early'",
+        ),
+        (
+            "calibration.json",
+            CalibrationFile,
+            lambda d: d.__setitem__(1, [0.5]),
+            r"row 1: must be an object",
+        ),
     ],
 )
 def test_bad_files_name_the_file_and_the_field(tmp_path, name, model, edit, message):
@@ -191,4 +288,92 @@ def test_committed_json_schemas_are_current(tmp_path):
     assert set(fresh) == {f"{m.schema_name}.schema.json" for m in FILE_SCHEMAS}
     for m in FILE_SCHEMAS:
         assert json_schema_text(m) == fresh[f"{m.schema_name}.schema.json"]
-        assert json.loads(fresh[f"{m.schema_name}.schema.json"])["additionalProperties"] is False
+        schema = json.loads(fresh[f"{m.schema_name}.schema.json"])
+        if issubclass(m, ListFile):  # a list of rows: each row refuses unknown keys
+            assert schema["type"] == "array"
+            schema = schema["$defs"][schema["items"]["$ref"].rsplit("/", 1)[1]]
+        assert schema["additionalProperties"] is False
+
+
+def _copy(name: str, to: Path, edit=None) -> Path:
+    to.parent.mkdir(parents=True, exist_ok=True)
+    data = json.loads((OLD / name).read_text())
+    if edit is not None:
+        edit(data)
+    to.write_text(json.dumps(data))
+    return to
+
+
+def test_the_label_rule_file_is_read_and_written_through_its_schema(tmp_path):
+    from gripnet.data.manifest import DatasetFolder
+    from gripnet.labeling.labeler import dataset_rule, store_dataset_rule
+    from gripnet.labeling.rule import LabelRule
+
+    ds = DatasetFolder.create(tmp_path / "ds")
+    _copy("labeling.json", ds.root / "labeling.json")
+    old = dataset_rule(ds.root)
+    assert old == LabelRule(keep_before_s=10.0, keep_after_s=9.5, min_kept_s=1.5)
+    store_dataset_rule(ds, old)
+    written = json.loads((ds.root / "labeling.json").read_text())
+    assert written == {**json.loads((OLD / "labeling.json").read_text()), "schema_version": 1}
+    # a number written as a string was read as a number before; now the file is named
+    _copy("labeling.json", ds.root / "labeling.json", lambda d: d["rule"].update(min_kept_s="2"))
+    with pytest.raises(DatasetError, match=r"labeling.json: field 'rule.min_kept_s' must be a"):
+        dataset_rule(ds.root)
+    # what the schema allows but the rule does not (an empty kept window) is named too
+    _copy("labeling.json", ds.root / "labeling.json", lambda d: d["rule"].update(keep_after_s=0))
+    with pytest.raises(DatasetError, match=r"labeling.json: label rule: keep_before_s and"):
+        dataset_rule(ds.root)
+
+
+def test_the_report_reads_release_timing_and_curves_through_their_schemas(tmp_path):
+    from gripnet.report.collect import ReportError, Run, _parse_curves
+
+    run = tmp_path / "run"
+    _copy("release_timing.json", run / "release_timing.json")
+    rows = Run(run, {"model": "svm", "split": "location"}, "run").release_timing()
+    assert rows == json.loads((OLD / "release_timing.json").read_text())
+    _copy("release_timing.json", run / "release_timing.json", lambda d: d[1].update(outcom="late"))
+    with pytest.raises(ReportError, match=r"release_timing.json: row 1: unknown field 'outcom'"):
+        Run(run, {"model": "svm", "split": "location"}, "run").release_timing()
+
+    curves = tmp_path / "guess_ratio.json"
+    _copy("guess_ratio.json", curves)
+    (curve,) = _parse_curves(curves, "c")
+    assert curve.x == (0.0, 1.0) and curve.model == "svm" and curve.note.startswith("guess")
+    # a hand-gathered list of curves: items need only the x values and the two rates
+    lone = {"ratios": [0.5], "accuracy": [0.9], "early_release_rate": [None]}
+    curves.write_text(json.dumps([lone, {**lone, "accuracy": [True]}]))
+    with pytest.raises(ReportError, match=r"^c item 1: field 'accuracy.0' must be a number"):
+        _parse_curves(curves, "c")
+    curves.write_text(json.dumps([lone]))
+    assert math.isnan(_parse_curves(curves, "c")[0].early_release_rate[0])  # null: missing
+    demo = tmp_path / "demo_length.json"
+    _copy("guess_ratio.json", demo)
+    with pytest.raises(ReportError, match=r"missing field 'lengths_s'"):
+        _parse_curves(demo, "d")
+
+
+def test_a_worker_training_summary_is_read_through_its_schema(tmp_path):
+    from gripnet.workers.registry import Worker, WorkerError
+    from gripnet.workers.train import last_summary
+
+    w = Worker("ana", tmp_path / "ana")
+    _copy("worker_summary.json", w.runs / "v1" / "summary.json")
+    assert last_summary(w, "v1") == json.loads((OLD / "worker_summary.json").read_text())
+    _copy("worker_summary.json", w.runs / "v1" / "summary.json", lambda d: d.update(cap="1 %"))
+    with pytest.raises(WorkerError, match=r"summary.json: field 'cap' must be a number"):
+        last_summary(w, "v1")
+
+
+def test_the_outcome_names_of_the_schemas_are_the_evaluations():
+    from typing import get_args
+
+    from gripnet.control.simulate import OUTCOMES as TRIAL_OUTCOMES
+    from gripnet.evaluation.events import EVENT_OUTCOMES
+    from gripnet.evaluation.timing import OUTCOMES
+    from gripnet.schemas import run, simulate
+
+    assert get_args(run.Outcome) == OUTCOMES
+    assert set(get_args(run.Event)) == set(EVENT_OUTCOMES)
+    assert get_args(simulate.Outcome) == TRIAL_OUTCOMES

@@ -73,11 +73,13 @@ def _ci(lo_hi: list[float]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from gripnet.atomic import write_json_atomic
+    from gripnet.atomic import json_safe
     from gripnet.cli._common import progress_factory
     from gripnet.control.setup import limit_threads
     from gripnet.control.simulate import OUTCOMES, simulate
     from gripnet.deploy.loader import load_classifier
+    from gripnet.errors import GripnetError
+    from gripnet.schemas.simulate import SimulationFile
 
     limit_threads(args.threads)
     model = load_classifier(
@@ -128,6 +130,6 @@ def _run(args: argparse.Namespace) -> int:
         f"early {100 * paper['early']:.0f} %, no release {100 * paper['no_release']:.0f} %"
     )
     if args.out:
-        write_json_atomic(args.out, res)
+        SimulationFile.build(json_safe(res), str(args.out), GripnetError).write(args.out)
         print(f"wrote       {args.out}")
     return 0

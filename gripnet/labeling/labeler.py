@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.atomic import read_json_object, write_json_atomic
 from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import DatasetError, GripnetError, LabelingError
 from gripnet.labeling.rule import RELEASE, LabelRule, keep_frames
 from gripnet.pressure import ContactConfig, contact_onset, pressure_sum
 from gripnet.recording import load_recording, update_meta
+from gripnet.schemas.labeling import LABELING_FILE, LabelingFile
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class LabelReport:
         return np.array([r.truth_error_s for r in self.results if r.truth_error_s is not None])
 
 
-RULE_FILE = "labeling.json"
+RULE_FILE = LABELING_FILE
 
 
 def dataset_rule(root: str | Path) -> LabelRule:
@@ -73,20 +73,19 @@ def dataset_rule(root: str | Path) -> LabelRule:
     path = Path(root) / RULE_FILE
     if not path.is_file():
         return LabelRule()
-    data = read_json_object(path, DatasetError)
-    rule = data.get("rule")
-    if not isinstance(rule, dict):
-        raise DatasetError(f"{path}: expected an object under 'rule'")
+    stored = LabelingFile.read(path, DatasetError)
     try:
-        return LabelRule.from_dict(rule)
-    except (TypeError, ValueError) as exc:
+        return LabelRule.from_dict(stored.rule.dump())
+    except LabelingError as exc:
         raise DatasetError(f"{path}: {exc}") from None
 
 
 def store_dataset_rule(dataset: DatasetFolder, rule: LabelRule) -> Path:
     """Make ``rule`` the dataset's label rule (atomic, under the dataset lock)."""
+    path = dataset.root / RULE_FILE
+    checked = LabelingFile.build({"rule": rule.to_dict()}, str(path), DatasetError)
     with dataset.lock():
-        return write_json_atomic(dataset.root / RULE_FILE, {"rule": rule.to_dict()})
+        return checked.write(path)
 
 
 def _manual_command(meta: dict[str, Any]) -> float | None:

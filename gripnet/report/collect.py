@@ -12,7 +12,6 @@ dataset hashes.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
@@ -20,16 +19,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gripnet.atomic import write_text_atomic  # noqa: F401  (re-exported for the report modules)
+from gripnet.atomic import (
+    read_json,
+    write_text_atomic,  # noqa: F401  (re-exported for the report modules)
+)
 from gripnet.errors import GripnetError
+from gripnet.schemas.curves import CURVE_FILES, DEMO_LENGTH_FILE, GUESS_RATIO_FILE, CurveFile
 from gripnet.schemas.metrics import METRICS_FILE, MetricsFile
+from gripnet.schemas.run import RELEASE_TIMING_FILE, ReleaseTimingFile
 
 PREDICTIONS_FILE = "predictions.csv"
-RELEASE_TIMING_FILE = "release_timing.json"
 CONFIG_FILE = "config.yaml"
 MULTIRUN_FILE = "multirun.yaml"
-GUESS_RATIO_FILE = "guess_ratio.json"
-DEMO_LENGTH_FILE = "demo_length.json"
 
 #: Split kinds in the order tables list them: the paper's unseen settings first.
 SPLIT_ORDER = ("location", "gesture", "known", "known_blocked", "user", "object")
@@ -45,15 +46,6 @@ class ReportError(GripnetError, ValueError):
 def split_sort_key(kind: str) -> tuple[int, str]:
     """Sort key putting the paper's split kinds first, in the paper's order."""
     return (SPLIT_ORDER.index(kind) if kind in SPLIT_ORDER else len(SPLIT_ORDER), kind)
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ReportError(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
-    except OSError as exc:
-        raise ReportError(f"{path}: cannot read ({exc.strerror})") from None
 
 
 def _read_yaml(path: Path) -> Any:
@@ -134,11 +126,7 @@ class Run:
         if self._timing is not _UNREAD:
             return self._timing
         path = self.dir / RELEASE_TIMING_FILE
-        rows = _read_json(path) if path.is_file() else None
-        if rows is not None and not (
-            isinstance(rows, list) and all(isinstance(r, Mapping) for r in rows)
-        ):
-            raise ReportError(f"{path}: must hold a list of release-timing rows (JSON objects)")
+        rows = ReleaseTimingFile.read(path, ReportError).dump() if path.is_file() else None
         self._timing = rows
         return rows
 
@@ -222,37 +210,23 @@ class Sweep:
         return [r for r in self.runs if r.split == split]
 
 
-_CURVE_X = {
-    GUESS_RATIO_FILE: ("guess_ratio", "ratios"),
-    DEMO_LENGTH_FILE: ("demo_length", "lengths_s"),
-}
-
-
-def _number(v: Any) -> float:
-    if v is None:
-        return math.nan
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise TypeError(v)
-    return float(v)
+def _number(v: float | None) -> float:
+    return math.nan if v is None else float(v)
 
 
 def _parse_curves(path: Path, rel: str) -> list[Curve]:
-    kind, xkey = _CURVE_X[path.name]
-    data = _read_json(path)
+    kind, xkey = CURVE_FILES[path.name]
+    data = read_json(path, ReportError)
     items = data if isinstance(data, list) else [data]
     curves = []
     for i, item in enumerate(items):
         where = f"{rel}" + (f" item {i}" if isinstance(data, list) else "")
-        if not isinstance(item, Mapping):
-            raise ReportError(f"{where}: each curve must be a JSON object")
-        try:
-            x = tuple(_number(v) for v in item[xkey])
-            acc = tuple(_number(v) for v in item["accuracy"])
-            er = tuple(_number(v) for v in item["early_release_rate"])
-        except KeyError as exc:
-            raise ReportError(f"{where}: missing key {exc.args[0]!r}") from None
-        except TypeError as exc:
-            raise ReportError(f"{where}: not a number: {exc.args[0]!r}") from None
+        curve = CurveFile.parse(item, where, ReportError)
+        if xkey not in curve.model_fields_set:
+            raise ReportError(f"{where}: missing field {xkey!r} (the x values of a {kind} curve)")
+        x = tuple(_number(v) for v in curve.x)
+        acc = tuple(_number(v) for v in curve.accuracy)
+        er = tuple(_number(v) for v in curve.early_release_rate)
         if not (len(x) == len(acc) == len(er)) or not x:
             raise ReportError(
                 f"{where}: {xkey}, accuracy and early_release_rate must be non-empty lists of one "
@@ -261,12 +235,12 @@ def _parse_curves(path: Path, rel: str) -> list[Curve]:
         curves.append(
             Curve(
                 kind=kind,
-                model=str(item.get("model", "?")),
-                split=str(item.get("split", "?")),
+                model=curve.model or "?",
+                split=curve.split or "?",
                 x=x,
                 accuracy=acc,
                 early_release_rate=er,
-                note=str(item.get("note", "")),
+                note=curve.note or "",
                 source=rel,
             )
         )

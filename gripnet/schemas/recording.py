@@ -14,6 +14,7 @@ from pydantic import AfterValidator, Field
 
 from gripnet.catalog import GESTURES, HAND_RELATIONS, ORIENTATIONS
 from gripnet.schemas.base import Bool, FileModel, Finite, Int, Part, Positive, Str, omitted
+from gripnet.schemas.labeling import RuleModel
 from gripnet.schemas.synth import Generator
 
 META_FILE = "meta.json"
@@ -95,9 +96,9 @@ class AudioRef(Part):
 
 
 class Labeling(Part):
-    """How the labeller labelled this recording; ``rule`` is a :class:`LabelRule` dict."""
+    """How the labeller labelled this recording, with the rule it applied."""
 
-    rule: dict[str, Any]
+    rule: RuleModel
     command_source: Str = omitted()
     keep_start_s: Finite = omitted()
     keep_end_s: Finite = omitted()

@@ -22,7 +22,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 from collections import defaultdict
 from collections.abc import Callable, Sequence
@@ -30,11 +29,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gripnet.atomic import write_json_atomic
 from gripnet.data.index import DatasetIndex
 from gripnet.errors import DatasetError
 from gripnet.evaluation.events import not_yet_useful
 from gripnet.recording import UNKNOWN
+from gripnet.schemas.metrics import CAPPED
+from gripnet.schemas.worker import SUMMARY_FILE, TrainSummary
 from gripnet.workers.registry import Worker, WorkerError
 
 AUTO_CANDIDATES = ("svm", "random_forest", "cnn")
@@ -140,7 +140,7 @@ def _score(metrics: dict[str, Any], cap: float) -> dict[str, Any]:
         "location_worst_fold_early": num((ev.get("worst_fold") or {}).get("early_rate"), 1.0),
         "location_no_release": num(rates.get("no_release"), 1.0),
         "location_late": num(rates.get("late"), 0.0),
-        "location_accuracy": num((agg.get("capped") or {}).get("accuracy"), 0.0),
+        "location_accuracy": num((agg.get(CAPPED) or {}).get("accuracy"), 0.0),
     }
 
 
@@ -264,15 +264,17 @@ def train_worker(
         "threshold": exported.manifest["threshold"],
         "runs": {k: str(runs / k.replace("/", "_")) for k in results},
     }
-    write_json_atomic(runs / "summary.json", summary)
+    path = runs / SUMMARY_FILE
+    checked = TrainSummary.build(summary, str(path), WorkerError)
+    checked.write(path)
     if live:  # a model that broke the cap never becomes the one the controller loads
         worker.set_latest(version)
-    return summary
+    return checked.dump()  # what it wrote, schema_version included
 
 
 def last_summary(worker: Worker, version: str | None = None) -> dict[str, Any] | None:
     version = version or worker.latest()
     if version is None:
         return None
-    path = worker.runs / version / "summary.json"
-    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+    path = worker.runs / version / SUMMARY_FILE
+    return TrainSummary.read(path, WorkerError).dump() if path.is_file() else None

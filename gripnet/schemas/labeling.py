@@ -1,0 +1,31 @@
+"""``labeling.json``: a dataset's label rule (``gripnet label DIR --before S --after S
+--reaction-time S --min-kept S``), used by every later labelling of that dataset.
+
+The rule is also what each labelled recording's ``meta.json`` records under
+``labeling.rule``: :class:`RuleModel` types both. A rule field left out takes the paper's value
+(:class:`gripnet.labeling.rule.LabelRule`), which also checks that the kept window is not empty.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from gripnet.schemas.base import FileModel, NonNegative, Part, omitted
+
+LABELING_FILE = "labeling.json"
+
+
+class RuleModel(Part):
+    """A :class:`gripnet.labeling.rule.LabelRule` as JSON: seconds, each >= 0."""
+
+    reaction_time_s: NonNegative = omitted()
+    keep_before_s: NonNegative = omitted()
+    keep_after_s: NonNegative = omitted()
+    min_kept_s: NonNegative = omitted()
+
+
+class LabelingFile(FileModel):
+    schema_name = "labeling"
+
+    rule: RuleModel
+    schema_version: Literal[1] = 1
