@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from gripnet.evaluation.events import passes_gate, upper_bound
-from gripnet.schemas.metrics import AT_05
+from gripnet.schemas.metrics import AT_05, CAPPED
 
-ACCURACIES = ("capped", AT_05)
+ACCURACIES = (CAPPED, AT_05)
 #: Every trial that fails the gate scores below this; every passing one at or above 0.
 FAIL_BELOW = -1.0
 #: The score of a trial with nothing that shows the cap is met.
@@ -50,7 +50,7 @@ class SearchScore:
         return f"{self.value:.6f} ({verdict}: {self.reason})"
 
 
-def search_objective(metrics: Mapping[str, Any], accuracy: str = "capped") -> SearchScore:
+def search_objective(metrics: Mapping[str, Any], accuracy: str = CAPPED) -> SearchScore:
     """The search objective of one run's ``metrics.json`` (see the module text)."""
     if accuracy not in ACCURACIES:
         raise ValueError(
@@ -68,7 +68,7 @@ def search_objective(metrics: Mapping[str, Any], accuracy: str = "capped") -> Se
     gate = str(metrics.get("gate", "rate"))
     ok, why = passes_gate(events, cap, gate)
     if ok:
-        acc = agg["capped"]["accuracy"] if accuracy == "capped" else agg["accuracy"]
+        acc = agg[CAPPED]["accuracy"] if accuracy == CAPPED else agg["accuracy"]
         if acc is None or not math.isfinite(float(acc)):
             return SearchScore(WORST, False, f"{why}, but its {accuracy} accuracy is not a number")
         return SearchScore(float(acc), True, f"{why}; {accuracy} accuracy {float(acc):.4f}")

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from gripnet.atomic import write_text_atomic
+from gripnet.schemas.metrics import CAPPED
 
 CARD_FILE = "MODEL_CARD.md"
 CARD_HTML = "MODEL_CARD.html"
@@ -199,7 +200,7 @@ def _validation(m: Mapping[str, Any], metrics: Mapping[str, Any]) -> list[Block]
             )
         )
     agg = metrics.get("aggregate") or {}
-    capped = agg.get("capped") or {}
+    capped = agg.get(CAPPED) or {}
     if capped:
         out.append(
             (

@@ -24,6 +24,7 @@ from gripnet.errors import ModelLoadError
 from gripnet.schemas.export import FILE_NAMES as FILE_NAMES
 from gripnet.schemas.export import FORMAT as FORMAT
 from gripnet.schemas.export import MANIFEST_FILE, ExportManifest
+from gripnet.schemas.metrics import CAPPED
 
 CLASS_NAMES = ("hold", "release")
 # Formats that deserialise through Python's pickle (or may run code on loading): never a
@@ -124,7 +125,7 @@ def judge_run(aggregate: Any, cap: Any, split: Any = None, gate: Any = "rate") -
 
         ok, why = passes_gate(events, float(cap), str(gate or "rate"))
         return ok, f"{why} on {where}"
-    capped = aggregate.get("capped") if isinstance(aggregate, Mapping) else None
+    capped = aggregate.get(CAPPED) if isinstance(aggregate, Mapping) else None
     er = capped.get("early_release_rate") if isinstance(capped, Mapping) else None
     if not isinstance(cap, int | float) or isinstance(cap, bool) or not math.isfinite(cap):
         return False, "the run states no early-release cap (eval.max_early_release)"

@@ -28,7 +28,7 @@ from gripnet.report.collect import (
     collect,
 )
 from gripnet.report.tables import ComparisonRow, comparison_rows, format_comparison
-from gripnet.schemas.metrics import AT_05
+from gripnet.schemas.metrics import AT_05, CAPPED
 
 __all__ = [
     "ReportError",
@@ -138,10 +138,10 @@ def build_report(
     for lab in labels:
         of = [r for r in sweep.runs if r.label == lab]
         user_tables.append(
-            (lab, tables.per_user_accuracy(of, AT_05), tables.per_user_accuracy(of, "capped"))
+            (lab, tables.per_user_accuracy(of, AT_05), tables.per_user_accuracy(of, CAPPED))
         )
     for r in sweep.runs:
-        t = tables.release_timing_table(r, "capped")
+        t = tables.release_timing_table(r, CAPPED)
         if t is not None:
             timing_tables.append((r.label, t, tables.release_timing_table(r, AT_05)))
 

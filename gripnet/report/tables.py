@@ -21,13 +21,13 @@ import numpy as np
 
 from gripnet.evaluation.events import event_outcome, event_summary, trials_to_certify
 from gripnet.report.collect import Run, split_sort_key, write_text_atomic
-from gripnet.schemas.metrics import AT_05
+from gripnet.schemas.metrics import AT_05, CAPPED
 
 #: Outcomes of a replayed release (gripnet.evaluation.timing.OUTCOMES), in table order.
 OUTCOMES = ("unsafe_early", "safe_early", "on_time", "late", "never")
 
 #: Operating points a run reports: the fixed 0.5 threshold and the capped one chosen on validation.
-THRESHOLDS = (AT_05, "capped")
+THRESHOLDS = (AT_05, CAPPED)
 
 
 def mean_std(values: Iterable[Any]) -> tuple[float, float]:
@@ -134,12 +134,12 @@ def _fold_stats(run: Run, threshold: str, name: str) -> tuple[float, float]:
     if folds:
         return mean_std(_get(f, threshold, name) for f in folds)
     agg = run.metrics.get("aggregate") or {}
-    if threshold == "capped":
-        return _num(_get(agg, "capped", name)), math.nan
+    if threshold == CAPPED:
+        return _num(_get(agg, CAPPED, name)), math.nan
     return _num(agg.get(name)), _num(_get(agg, "std", name))
 
 
-def timing_records(run: Run, which: str = "capped") -> list[dict[str, Any]] | None:
+def timing_records(run: Run, which: str = CAPPED) -> list[dict[str, Any]] | None:
     """Release-timing rows of one operating point: ``capped`` (main fields) or ``at_0.5``.
 
     None when the run has no ``release_timing.json`` or no replay at that threshold.
@@ -147,7 +147,7 @@ def timing_records(run: Run, which: str = "capped") -> list[dict[str, Any]] | No
     rows = run.release_timing()
     if rows is None:
         return None
-    if which == "capped":
+    if which == CAPPED:
         return [
             {
                 k: r.get(k)
@@ -202,7 +202,7 @@ def comparison_row(run: Run) -> ComparisonRow:
             "roc_auc",
         )
     }
-    rows = timing_records(run, "capped")
+    rows = timing_records(run, CAPPED)
     if rows is not None:
         tm = _timing_summary(rows)
     else:  # older runs: the per-run summary in metrics.json, without spread
@@ -226,7 +226,7 @@ def comparison_row(run: Run) -> ComparisonRow:
     thr = (
         mean_std(f.get("threshold_capped") for f in folds)[0]
         if folds
-        else _num(_get(agg, "capped", "threshold"))
+        else _num(_get(agg, CAPPED, "threshold"))
     )
     ev = _events(run, rows)
     worst = ev.get("worst_fold") or {}
@@ -243,12 +243,12 @@ def comparison_row(run: Run) -> ComparisonRow:
         no_release_rate_std=s[AT_05, "no_release_rate"][1],
         balanced_accuracy=s[AT_05, "balanced_accuracy"][0],
         roc_auc=s[AT_05, "roc_auc"][0],
-        accuracy_capped=s["capped", "accuracy"][0],
-        accuracy_capped_std=s["capped", "accuracy"][1],
-        early_release_rate_capped=s["capped", "early_release_rate"][0],
-        early_release_rate_capped_std=s["capped", "early_release_rate"][1],
-        no_release_rate_capped=s["capped", "no_release_rate"][0],
-        no_release_rate_capped_std=s["capped", "no_release_rate"][1],
+        accuracy_capped=s[CAPPED, "accuracy"][0],
+        accuracy_capped_std=s[CAPPED, "accuracy"][1],
+        early_release_rate_capped=s[CAPPED, "early_release_rate"][0],
+        early_release_rate_capped_std=s[CAPPED, "early_release_rate"][1],
+        no_release_rate_capped=s[CAPPED, "no_release_rate"][0],
+        no_release_rate_capped_std=s[CAPPED, "no_release_rate"][1],
         threshold_capped=thr,
         cap=_num(run.cap),
         timing_n=int(tm["n"]),
@@ -480,7 +480,7 @@ def split_title(kind: str) -> str:
     )
 
 
-def release_timing_table(run: Run, which: str = "capped") -> Table | None:
+def release_timing_table(run: Run, which: str = CAPPED) -> Table | None:
     """Table 5 style for one run: predicted release vs commanded release and first contact.
 
     Columns are users and ``all`` (the mean over every test recording, which is not the mean
@@ -500,7 +500,7 @@ def release_timing_table(run: Run, which: str = "capped") -> Table | None:
         ("released / test recordings", tuple(f"{s['released']}/{s['n']}" for s in sums)),
         *((f"{o.replace('_', ' ')} rate", tuple(s[o] for s in sums)) for o in OUTCOMES),
     ]
-    point = "the capped threshold" if which == "capped" else "0.5"
+    point = "the capped threshold" if which == CAPPED else "0.5"
     return Table(
         title=f"{run.label}, {split_title(run.split)}: release timing at {point}",
         columns=(*users, "all"),

@@ -28,7 +28,7 @@ from typing import Any
 from gripnet.evaluation.events import GATES, not_yet_useful, passes_gate
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
-from gripnet.schemas.metrics import AT_05
+from gripnet.schemas.metrics import AT_05, CAPPED
 from gripnet.schemas.winner import WINNER_FILE as WINNER_FILE
 from gripnet.schemas.winner import WinnerFile
 
@@ -51,7 +51,7 @@ class Rule:
 RULES: dict[str, Rule] = {
     "events": Rule(
         "events",
-        "capped",
+        CAPPED,
         "events_success_rate",
         "events_early_rate",
         "highest per-handover success rate on unseen {split} (every test recording of every "
@@ -60,11 +60,11 @@ RULES: dict[str, Rule] = {
         "frame accuracy at the capped threshold, then the lower early-release rate, then the "
         "faster inference",
     ),
-    "capped": Rule(
-        "capped",
-        "capped",
-        "accuracy_capped",
-        "early_release_rate_capped",
+    CAPPED: Rule(
+        CAPPED,
+        CAPPED,
+        f"accuracy_{CAPPED}",
+        f"early_release_rate_{CAPPED}",
         "highest mean unseen-{split} test accuracy at the capped threshold (each fold's lowest "
         "threshold whose validation early-release rate is within the cap), among models whose "
         "mean test early-release rate at that threshold is <= {cap} %; ties go to the lower "
@@ -210,8 +210,8 @@ def choose_winner(
     else:
         row = sorted(qualified, key=key)[0][0]
         models = Path(row.run_dir) / "models"
-        frame_acc = "accuracy_capped" if r.threshold == "capped" else "accuracy"
-        frame_er = "early_release_rate_capped" if r.threshold == "capped" else "early_release_rate"
+        frame_acc = "accuracy_capped" if r.threshold == CAPPED else "accuracy"
+        frame_er = "early_release_rate_capped" if r.threshold == CAPPED else "early_release_rate"
         winner = {
             "model": row.model,
             "label": row.label,
@@ -221,9 +221,9 @@ def choose_winner(
             "early_release_rate": _f(getattr(row, frame_er)),
             "early_release_rate_std": _f(getattr(row, f"{frame_er}_std")),
             "no_release_rate": _f(
-                row.no_release_rate_capped if r.threshold == "capped" else row.no_release_rate
+                row.no_release_rate_capped if r.threshold == CAPPED else row.no_release_rate
             ),
-            "threshold": "capped" if r.threshold == "capped" else 0.5,
+            "threshold": CAPPED if r.threshold == CAPPED else 0.5,
             "mean_capped_threshold": _f(row.threshold_capped),
             "unsafe_early_release_rate": _f(row.unsafe_early_rate),
             "events": _events_record(row),
@@ -246,7 +246,7 @@ def choose_winner(
         "rule_name": r.name,
         "gate": gate if rule == "events" else None,
         "split": split,
-        "threshold": "capped" if r.threshold == "capped" else 0.5,
+        "threshold": CAPPED if r.threshold == CAPPED else 0.5,
         "cap": cap,
         "winner": winner,
         "reason": reason,

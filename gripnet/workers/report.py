@@ -18,7 +18,7 @@ import numpy as np
 
 from gripnet.atomic import write_text_atomic
 from gripnet.data.index import DatasetIndex
-from gripnet.schemas.metrics import METRICS_FILE, MetricsFile
+from gripnet.schemas.metrics import CAPPED, METRICS_FILE, MetricsFile
 from gripnet.templates import render_template
 from gripnet.workers.registry import Worker, WorkerError
 from gripnet.workers.train import last_summary, readiness
@@ -84,7 +84,7 @@ def _fold_rows(run_dir: Path, split: str) -> list[dict[str, Any]]:
     m = MetricsFile.read(run_dir / METRICS_FILE, WorkerError).dump()
     rows = []
     for f in m["folds"]:
-        c = f["capped"]
+        c = f[CAPPED]
         name = f["name"].split("/")
         where = ", ".join(p for p in name if not p.startswith("user="))
         rows.append(
