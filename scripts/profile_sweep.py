@@ -89,6 +89,7 @@ class StageTimer:
 def _patch(timer: StageTimer) -> Callable[[], None]:
     """Wrap the stage functions of :mod:`gripnet.experiment`; returns the undo."""
     import gripnet.experiment as ex
+    import gripnet.schemas.base as schemas
     from gripnet.models.classifier import GripClassifier
 
     targets: list[tuple[Any, str, str, bool]] = [
@@ -104,7 +105,7 @@ def _patch(timer: StageTimer) -> Callable[[], None]:
         (ex._Writer, "confusion", "write", False),
         (ex._Writer, "close", "write", False),
         (ex, "_write_predictions", "write", False),
-        (ex, "write_json_atomic", "write", False),
+        (schemas, "write_json_atomic", "write", False),  # every JSON file, through its schema
         (ex, "write_text_atomic", "write", False),
         (ex, "_save_model", "write", False),
     ]
