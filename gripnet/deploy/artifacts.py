@@ -43,11 +43,12 @@ class ReleaseNet(nn.Module):
     def __init__(self, net: nn.Module, stride: int) -> None:
         super().__init__()
         self.net = net.eval()
-        self.k = int(net.k)
+        shape: Any = net  # gripnet's nets carry k and in_shape as plain attributes
+        self.k = int(shape.k)
         self.stride = int(stride)
         self.span = window_span(self.k, self.stride)
-        self.rows = int(net.in_shape[0])
-        self.cols = int(net.in_shape[1])
+        self.rows = int(shape.in_shape[0])
+        self.cols = int(shape.in_shape[1])
 
     def forward(self, frames: Tensor) -> Tensor:
         if frames.dim() != 4 or frames.shape[1] != self.span:

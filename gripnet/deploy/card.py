@@ -280,8 +280,8 @@ def _heights(m: Mapping[str, Any]) -> list[Block]:
             [
                 name,
                 f"{mass:g}",
-                f"{format_height(anywhere.height_m)} ({anywhere.region.name})",
-                f"{format_height(overhead.height_m)}",
+                f"{format_height(float(anywhere.height_m))} ({anywhere.region.name})",
+                f"{format_height(float(overhead.height_m))}",
             ]
         )
     if not rows:

@@ -88,6 +88,16 @@ class Exported:
     classifier: GripClassifier
 
 
+def _mapping(node: Any) -> dict[str, Any]:
+    """A config node of the run's ``config.yaml`` as a plain dict (interpolations resolved)."""
+    from omegaconf import OmegaConf
+
+    out = OmegaConf.to_container(node, resolve=True)
+    if not isinstance(out, dict):
+        raise ExportError(f"expected a mapping in the run's config.yaml, got {out!r}")
+    return {str(k): v for k, v in out.items()}
+
+
 def winner_file(folder: Path) -> Path | None:
     """The winner record of a sweep folder: ``report/winner.json`` (what ``gripnet report``
     writes), else ``winner.json`` (older sweeps, or a report folder named directly)."""
@@ -285,7 +295,7 @@ def _write_sklearn(
 
         joblib.dump(art, folder / FILE_NAMES["joblib"])
         files["joblib"] = FILE_NAMES["joblib"]
-    info = {"compiled_svm": compiled is not None}
+    info: dict[str, Any] = {"compiled_svm": compiled is not None}
     if compiled is not None:
         info["n_support_vectors"] = compiled.n_support
     return files, info
@@ -417,7 +427,7 @@ def export_model(
         raise ExportError(f"{data_path}: no labelled frame in the export's scope")
     clf = GripClassifier(spec, index.layout, seed=seed)
     # the run's trainer settings, with the caller's (progress bar, threads) on top
-    trainer_cfg = {**OmegaConf.to_container(cfg.trainer, resolve=True), **(trainer or {})}
+    trainer_cfg = {**_mapping(cfg.trainer), **(trainer or {})}
     clf.fit(index, train, val, trainer=trainer_cfg)
     cap = float(cfg.eval.max_early_release)
     if qualification is not None:
@@ -453,7 +463,7 @@ def export_model(
         threshold = 0.5
         chosen_on = "nothing (one recording in scope)"
         validation["note"] = "one recording in scope: no validation part, threshold 0.5"
-    policy = OmegaConf.to_container(cfg.eval.policy, resolve=True)
+    policy = _mapping(cfg.eval.policy)
     if tuned_k is not None:
         policy["k_consecutive"] = tuned_k  # chosen with the threshold, on the same replays
     span = window_span(spec.k, spec.stride)

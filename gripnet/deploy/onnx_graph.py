@@ -313,6 +313,7 @@ def _minirocket(g: GraphBuilder, mr: Any, x: str) -> tuple[str, int]:
     for j in range(width):
         term = g.op("Gather", padded, g.const(idx[:, j], "ch", np.int64), axis=1)
         zsum = term if zsum is None else g.op("Add", zsum, term)
+    assert zsum is not None  # every combination has at least one channel
     parts, combo = [], 0
     for d_index, (d, n_feat) in enumerate(
         zip(mr.dilations_, mr.features_per_dilation_, strict=True)
@@ -438,6 +439,7 @@ def _proba(g: GraphBuilder, est: Any, x: str, n: int) -> str:
         for p, wi in zip(probs, w, strict=True):
             term = g.op("Mul", p, g.const(np.float64(wi)))
             acc = term if acc is None else g.op("Add", acc, term)
+        assert acc is not None  # a fitted VotingClassifier has members
         return g.op("Div", acc, g.const(np.float64(w.sum())))
     if isinstance(est, StackingClassifier):
         if est.passthrough or any(m != "predict_proba" for m in est.stack_method_):
@@ -506,6 +508,9 @@ def _exportable(net: Any, x: Any) -> Any:
     from torch import nn
 
     class MatrixPool(nn.Module):
+        rows: torch.Tensor  # buffers, declared for the type checker
+        cols_t: torch.Tensor
+
         def __init__(self, rows: np.ndarray, cols: np.ndarray) -> None:
             super().__init__()
             self.register_buffer("rows", torch.from_numpy(rows))
@@ -561,7 +566,7 @@ def torch_onnx(net: Any, example: np.ndarray) -> bytes:
         torch.onnx.export(
             net.eval(),
             (x,),
-            buf,
+            buf,  # type: ignore[arg-type]  # a file object works; the stub names paths only
             dynamo=False,
             input_names=[INPUT],
             output_names=[OUTPUT],

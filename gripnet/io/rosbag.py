@@ -194,7 +194,7 @@ def read_rosbag(
                         f"{path}: audio topic {audio_topic!r} carries {audio_type}; expected {FLOAT32_MULTIARRAY}"
                     )
                 audio_chunks = _read_audio_chunks(reader, audio_conns, store, path, audio_topic)
-    except (ReaderError, OSError, *_storage_errors()) as exc:
+    except (ReaderError, OSError, *_storage_errors()) as exc:  # type: ignore[misc]
         raise RecordingError(f"{path}: not a readable rosbag2 ({exc})") from None
 
     if stamp_ns is not None and (stamp_ns.size == 1 or np.any(stamp_ns != stamp_ns[0])):
@@ -593,6 +593,7 @@ def write_rosbag(
                 msg = _frame_message(store, msg_type, np.asarray(frames[i]), stamp)
                 writer.write(conn, stamp, store.serialize_cdr(msg, msg_type))
             for offset, chunk in chunks:
+                assert audio_conn is not None  # made whenever there are chunks
                 stamp = start_ns + round(offset * 1e9 / int(sample_rate or 0))
                 msg = _audio_message(store, chunk, int(sample_rate or 0))
                 writer.write(audio_conn, stamp, store.serialize_cdr(msg, FLOAT32_MULTIARRAY))

@@ -1155,9 +1155,9 @@ def write_tekscan(
             k = min(step, n - s)
             codes = np.full((k, rows * cols), len(texts) - 1, dtype=np.int32)
             codes[:, flat_mask] = inverse[s : s + k]
-            codes = codes.reshape(k, rows, cols)
-            cells = with_comma[codes]
-            cells[:, :, -1] = with_eol[codes[:, :, -1]]
+            grid = codes.reshape(k, rows, cols)
+            cells = with_comma[grid]
+            cells[:, :, -1] = with_eol[grid[:, :, -1]]
             tokens = np.empty((k, rows * cols + 2), dtype=object)
             tokens[:, 0] = [f"Frame {start_frame + s + i}{eol}" for i in range(k)]
             tokens[:, 1:-1] = cells.reshape(k, -1)

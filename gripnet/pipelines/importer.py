@@ -261,7 +261,7 @@ def import_recording(
         layout=layout,
         meta=meta,
         audio=audio,
-        sample_rate=int(sample_rate) if audio is not None else None,
+        sample_rate=int(sample_rate) if audio is not None and sample_rate is not None else None,
         labels=labels,
     )
     # checked here too, so that bad frames or metadata are reported against the input file
