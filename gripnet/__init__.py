@@ -6,7 +6,8 @@ Package layers, top first; a module imports only from its own layer and the laye
 * entry -- ``cli``, ``train``, ``__main__``: parse, compose, call the layer below;
 * pipelines -- ``pipelines`` (import and label, the training data module, virtual trials),
   ``workers``, ``deploy`` (export), ``report``, ``ros``, ``experiment``, ``curves``,
-  ``search``: flows that span several stages;
+  ``search``, ``configstore`` (the structured configs, composing ``conf/train.yaml``): flows
+  that span several stages;
 * stages -- ``data``, ``models``, ``control``, ``io``, ``labeling``, ``synth``,
   ``evaluation``, ``replays``, ``safety``, ``profiling``: one step of the flow each;
 * core -- ``recording``, ``wav``, ``sensors``, ``pressure``, ``schemas``;
