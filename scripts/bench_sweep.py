@@ -29,7 +29,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -40,7 +39,13 @@ import numpy as np
 SCRIPTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(SCRIPTS))
 
-from profile_sweep import COMPARE_MODELS, COMPARE_SPLITS, _compose, _n_folds  # noqa: E402
+from profile_sweep import (  # noqa: E402
+    COMPARE_MODELS,
+    COMPARE_SPLITS,
+    _compose,
+    _n_folds,
+    sweep_args,
+)
 
 PATHS = ("previous", "current")
 SAME_BYTES = ("predictions.csv", "calibration.json", "release_timing.json")
@@ -159,12 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.child:
         return _child(args)
-    data = str(Path(args.data).resolve())
-    if not (Path(data) / "manifest.csv").is_file():
-        raise SystemExit(f"bench_sweep: {data} has no manifest.csv (make it with gripnet synth)")
-    models = [m for m in args.models.split(",") if m]
-    splits = [s for s in args.splits.split(",") if s]
-    out = Path(args.out or tempfile.mkdtemp(prefix="bench_sweep_"))
+    data, models, splits, out = sweep_args(args, "bench_sweep")
     rows: list[dict[str, Any]] = []
     t_all = time.perf_counter()
     print(HEADER)

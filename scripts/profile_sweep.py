@@ -169,6 +169,16 @@ def _n_folds(data: str, split: str) -> int:
     return int(dm.split.n_folds)
 
 
+def sweep_args(args: argparse.Namespace, script: str) -> tuple[str, list[str], list[str], Path]:
+    """The dataset (checked), models, splits and output folder of ``--data/--models/...``."""
+    data = str(Path(args.data).resolve())
+    if not (Path(data) / "manifest.csv").is_file():
+        raise SystemExit(f"{script}: {data} has no manifest.csv (make it with gripnet synth)")
+    models = [m for m in args.models.split(",") if m]
+    splits = [s for s in args.splits.split(",") if s]
+    return data, models, splits, Path(args.out or tempfile.mkdtemp(prefix=f"{script}_"))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--data", required=True, help="labelled dataset folder (e.g. synthetic_paper)")
@@ -182,12 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--top", type=int, default=25, help="cProfile functions to print")
     ap.add_argument("overrides", nargs="*", help="more gripnet-train overrides")
     args = ap.parse_args(argv)
-    data = str(Path(args.data).resolve())
-    if not (Path(data) / "manifest.csv").is_file():
-        raise SystemExit(f"profile_sweep: {data} has no manifest.csv (make it with gripnet synth)")
-    models = [m for m in args.models.split(",") if m]
-    splits = [s for s in args.splits.split(",") if s]
-    out = Path(args.out or tempfile.mkdtemp(prefix="profile_sweep_"))
+    data, models, splits, out = sweep_args(args, "profile_sweep")
 
     from gripnet.experiment import run_experiment
 
