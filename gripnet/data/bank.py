@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
 
-from gripnet.data.datasets import Samples, _check_positive_int
+from gripnet.data.datasets import Samples, _check_positive_int, window_rows
 from gripnet.data.index import DatasetIndex
 from gripnet.errors import DatasetError
 
@@ -54,13 +54,12 @@ class WindowBank(Dataset):
             if y.shape != (n,):
                 raise DatasetError(f"{y.size} labels for {n} samples")
         self.labels = torch.from_numpy(y.astype(np.int64, copy=True))
-        offsets = self.stride * np.arange(self.k - 1, -1, -1)
         blocks: list[np.ndarray] = []
         windows = np.empty((n, self.k), dtype=np.int64)
         base = 0
         for p, where in samples.by_recording():
             t = samples.frame[where]
-            need = np.maximum(t[:, None] - offsets[None, :], 0)  # [n_rec, k] frame numbers
+            need = window_rows(t, self.k, self.stride)  # [n_rec, k] frame numbers
             used, inverse = np.unique(need, return_inverse=True)
             lo, hi = int(used[0]), int(used[-1]) + 1
             blocks.append(index.recordings[p].frames.read(lo, hi)[used - lo])

@@ -219,9 +219,7 @@ class _SampleDataset(Dataset):
             raise DatasetError("samples refer to recordings outside the index")
         self.index = index
         self.samples = samples
-        self.labels = samples.labels(index)
-        if np.any(self.labels < 0):
-            raise DatasetError("samples include frames labelled -1 (ignore); they are not samples")
+        self.labels = sample_labels(index, samples)
         self.transform = transform
         self._mask = index.layout.mask.astype(np.float32)
         self._sources = [r.frames for r in index.recordings]
@@ -316,6 +314,23 @@ class WindowDataset(_SampleDataset):
         return self._finish(frames, i)
 
 
+def window_rows(frames: np.ndarray, k: int, stride: int) -> np.ndarray:
+    """Frame numbers ``[N, k]`` of the causal windows ending at ``frames``, oldest first.
+
+    A window reaching before the recording repeats frame 0 (the clamp every reader uses).
+    """
+    offsets = stride * np.arange(k - 1, -1, -1)
+    return np.maximum(np.asarray(frames, dtype=np.int64)[:, None] - offsets[None, :], 0)
+
+
+def sample_labels(index: DatasetIndex, samples: Samples) -> np.ndarray:
+    """The labels of ``samples`` (0 hold, 1 release); a frame labelled -1 is no sample."""
+    y = samples.labels(index)
+    if np.any(y < 0):
+        raise DatasetError("samples include frames labelled -1 (ignore); they are not samples")
+    return y
+
+
 def to_numpy(
     index: DatasetIndex,
     samples: Samples | None = None,
@@ -343,9 +358,7 @@ def to_numpy(
     ns = cols.size
     n = len(samples)
     X = np.empty((n, k * ns), dtype=np.float32)
-    y = samples.labels(index)
-    if np.any(y < 0):
-        raise DatasetError("samples include frames labelled -1 (ignore); they are not samples")
+    y = sample_labels(index, samples)
     offsets = stride * np.arange(k - 1, -1, -1)
     for p, where in samples.by_recording():
         t = samples.frame[where]

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.data.datasets import Samples, to_numpy
+from gripnet.data.datasets import Samples, sample_labels, to_numpy, window_rows
 from gripnet.data.index import DatasetIndex
 from gripnet.models.registry import ModelSpec, build_from_spec
 from gripnet.sensors import SensorLayout
@@ -34,15 +34,13 @@ def window_frames(
     Frames before the first are clamped to frame 0, as in :class:`WindowDataset`; a window
     never holds a frame after its decision frame.
     """
-    frames = np.asarray(frames, dtype=np.int64)
-    src = index.recordings[rec].frames
-    offsets = stride * np.arange(k - 1, -1, -1)
-    lo = max(0, int(frames.min()) - int(offsets[0])) if frames.size else 0
-    hi = int(frames.max()) + 1 if frames.size else 0
-    idx = np.maximum(frames[:, None] - offsets[None, :], 0) - lo
+    rows = window_rows(frames, k, stride)
+    lo = int(rows[:, 0].min()) if rows.size else 0
+    hi = int(rows[:, -1].max()) + 1 if rows.size else 0
+    idx = rows - lo
     # Gather in the file's dtype, then mask and convert: a replay decides on one frame in 25,
     # so converting the whole block first cost more than everything after it.
-    out = src.read(lo, hi)[idx]
+    out = index.recordings[rec].frames.read(lo, hi)[idx]
     if np.issubdtype(out.dtype, np.integer):
         out *= index.layout.mask.astype(out.dtype)
     else:  # the index does not scan float frames, and NaN times 0 would stay NaN
@@ -56,9 +54,7 @@ def _pooled_windows(
     """The channels ``[N, k, C]`` of the windows ending at ``frames``, each frame pooled once."""
     from gripnet.models.sklearn_models import sensel_features
 
-    frames = np.asarray(frames).astype(np.int64, copy=False)
-    offsets = stride * np.arange(k - 1, -1, -1)
-    need = np.maximum(frames[:, None] - offsets[None, :], 0)
+    need = window_rows(frames, k, stride)
     used, inverse = np.unique(need, return_inverse=True)
     # The frames in the float32 the window path feeds (one frame is a window of k=1).
     pixels = window_frames(index, rec, used, 1, 1)[:, 0]
@@ -142,9 +138,7 @@ class GripClassifier:
         (:func:`to_numpy`), which would hold every frame ``k`` times (21 for ``hgb``).
         """
         k, stride = self.window
-        y = train.labels(index)
-        if np.any(y < 0):
-            raise ValueError("samples include frames labelled -1 (ignore); they are not samples")
+        y = sample_labels(index, train)
         if len(np.unique(y)) < 2:
             raise ValueError("the labelled training samples of this fold hold one class only")
         # PressureFeatures learns nothing from data: a row of the window's width fixes it.
@@ -152,10 +146,8 @@ class GripClassifier:
         z = np.empty((len(train), k, pooling.n_channels_))
         for rec, where in train.by_recording():
             z[where] = _pooled_windows(pooling, index, rec, train.frame[where], k, stride)
-        Xt = pooling.from_pooled(z)
-        for _, step in self.model.steps[1:-1]:
-            Xt = step.fit_transform(Xt, y)
-        self.model.steps[-1][1].fit(Xt, y)
+        # A slice shares the pipeline's steps (no clone without memory), so this fits them.
+        self.model[1:].fit(pooling.from_pooled(z), y)
 
     def _fit_torch(
         self,
