@@ -31,9 +31,9 @@ from dataclasses import MISSING, dataclass, field
 from typing import Any, TypeVar
 
 from omegaconf import MISSING as REQUIRED
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from gripnet.configs import config_path
+from gripnet.configs import config_path, plain_config
 from gripnet.evaluation.calibration import CalibrationConfig
 from gripnet.evaluation.timing import TimingConfig
 from gripnet.labeling.command import CommandDetectorConfig
@@ -114,10 +114,7 @@ def to_dataclass(
     Keys must be fields of ``schema`` (default: ``cls``), which also catches a key forced in with
     Hydra's ``+key=value``. Lists become tuples where ``cls`` holds tuples.
     """
-    plain = (
-        OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node)
-    )
-    assert isinstance(plain, dict)
+    plain = dict(plain_config(node))
     names = {f.name for f in dataclasses.fields(schema or cls)}  # type: ignore[arg-type]
     unknown = sorted(set(plain) - names)
     if unknown:

@@ -68,6 +68,21 @@ log = logging.getLogger(__name__)
 
 PREDICTIONS_FILE = "predictions.csv"
 
+#: metrics.json fields that time the run on its host (folds and aggregate): they differ between
+#: any two runs of the same config, so comparisons of results leave them out.
+WALL_CLOCK_FIELDS = frozenset(
+    {"train_time_s", "train_time_s_per_fold", "inference_ms_per_frame", "calibration_time_s"}
+)
+
+
+def without_wall_clock(value: Any) -> Any:
+    """``value`` (a metrics.json object or any part of it) without :data:`WALL_CLOCK_FIELDS`."""
+    if isinstance(value, dict):
+        return {k: without_wall_clock(v) for k, v in value.items() if k not in WALL_CLOCK_FIELDS}
+    if isinstance(value, list):
+        return [without_wall_clock(v) for v in value]
+    return value
+
 
 def _nanstats(values: list[float]) -> tuple[float, float]:
     a = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=np.float64)
@@ -128,12 +143,13 @@ def _evaluate_fold(
     clf: GripClassifier,
     index: Any,
     test: Samples,
-    threshold: float,
     policy: PolicyConfig,
     timing: TimingConfig,
     users: np.ndarray,
     handovers: Mapping[str, Handover],
 ) -> tuple[dict[str, Any], np.ndarray, list[dict[str, Any]]]:
+    """Frame metrics and replays of the fold's test part at ``policy`` (the calibrated one)."""
+    threshold = policy.threshold
     t0 = time.perf_counter()
     p = clf.predict_samples(index, test)
     infer_s = time.perf_counter() - t0
@@ -362,6 +378,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
     release_rows: list[dict[str, Any]] = []
     calibration_rows: list[dict[str, Any]] = []
     trainer = _plain(cfg.trainer)
+    logger = _plain(cfg.logger)
     for f, fold, train, val, test in plan:
         clf = GripClassifier(spec, index.layout, seed=seed)
         info = clf.fit(
@@ -371,7 +388,7 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             log_dir=str(out / "tensorboard") if tb.dir else None,
             log_name=f"fold{f}",
             trainer=trainer,
-            logger=_plain(cfg.logger),
+            logger=logger,
         )
         t0 = time.perf_counter()
         cal = _calibrate_fold(
@@ -383,7 +400,6 @@ def run_experiment(cfg: Any, output_dir: str | os.PathLike[str]) -> dict[str, An
             clf,
             index,
             test,
-            threshold,
             cal.policy(policy),
             timing,
             users_col[test.rec],

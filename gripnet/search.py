@@ -50,12 +50,19 @@ class SearchScore:
         return f"{self.value:.6f} ({verdict}: {self.reason})"
 
 
-def search_objective(metrics: Mapping[str, Any], accuracy: str = CAPPED) -> SearchScore:
-    """The search objective of one run's ``metrics.json`` (see the module text)."""
+def search_accuracy(cfg: Any) -> str:
+    """``search.accuracy`` of a run config (default: the capped one), checked."""
+    accuracy = str((cfg.get("search") or {}).get("accuracy", CAPPED))
     if accuracy not in ACCURACIES:
         raise ValueError(
             f"search.accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}"
         )
+    return accuracy
+
+
+def search_objective(metrics: Mapping[str, Any], accuracy: str = CAPPED) -> SearchScore:
+    """The search objective of one run's ``metrics.json`` (see the module text)."""
+    accuracy = search_accuracy({"search": {"accuracy": accuracy}})
     try:
         agg = metrics["aggregate"]
         events = agg["events"]

@@ -46,13 +46,9 @@ def _main(cfg: DictConfig) -> float:
             f"unknown task {cfg.task!r}; expected evaluate, guess_ratio or demo_length"
         )
     from gripnet.experiment import run_experiment
-    from gripnet.search import ACCURACIES, search_objective
+    from gripnet.search import search_accuracy, search_objective
 
-    accuracy = str(cfg.get("search", {}).get("accuracy", "capped"))
-    if accuracy not in ACCURACIES:  # before the run, not after it
-        raise ValueError(
-            f"search.accuracy must be one of {', '.join(ACCURACIES)}, got {accuracy!r}"
-        )
+    accuracy = search_accuracy(cfg)  # checked before the run, not after it
     metrics = run_experiment(cfg, cfg.paths.output_dir)
     agg = metrics["aggregate"]
     print(

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from gripnet.atomic import json_safe
+from gripnet.configs import plain_config
 from gripnet.data.datasets import Samples, select_samples
 from gripnet.data.index import DatasetIndex
 from gripnet.deploy.artifacts import (
@@ -86,16 +87,6 @@ class Exported:
     folder: Path
     manifest: dict[str, Any]
     classifier: GripClassifier
-
-
-def _mapping(node: Any) -> dict[str, Any]:
-    """A config node of the run's ``config.yaml`` as a plain dict (interpolations resolved)."""
-    from omegaconf import OmegaConf
-
-    out = OmegaConf.to_container(node, resolve=True)
-    if not isinstance(out, dict):
-        raise ExportError(f"expected a mapping in the run's config.yaml, got {out!r}")
-    return {str(k): v for k, v in out.items()}
 
 
 def winner_file(folder: Path) -> Path | None:
@@ -427,7 +418,7 @@ def export_model(
         raise ExportError(f"{data_path}: no labelled frame in the export's scope")
     clf = GripClassifier(spec, index.layout, seed=seed)
     # the run's trainer settings, with the caller's (progress bar, threads) on top
-    trainer_cfg = {**_mapping(cfg.trainer), **(trainer or {})}
+    trainer_cfg = {**plain_config(cfg.trainer), **(trainer or {})}
     clf.fit(index, train, val, trainer=trainer_cfg)
     cap = float(cfg.eval.max_early_release)
     if qualification is not None:
@@ -463,7 +454,7 @@ def export_model(
         threshold = 0.5
         chosen_on = "nothing (one recording in scope)"
         validation["note"] = "one recording in scope: no validation part, threshold 0.5"
-    policy = _mapping(cfg.eval.policy)
+    policy = dict(plain_config(cfg.eval.policy))
     if tuned_k is not None:
         policy["k_consecutive"] = tuned_k  # chosen with the threshold, on the same replays
     span = window_span(spec.k, spec.stride)

@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from gripnet.configs import plain_config as _plain
 from gripnet.sensors import SensorLayout
 
 #: The models ``conf/model/`` ships, in the order the worker flow tries them.
@@ -103,15 +104,6 @@ class ModelSpec:
     optim: dict[str, Any] = field(default_factory=dict)
     target: str = ""
     optimizer: dict[str, Any] = field(default_factory=dict)
-
-
-def _plain(obj: Any) -> Any:
-    """OmegaConf containers -> plain dicts/lists (resolved), anything else unchanged."""
-    from omegaconf import DictConfig, ListConfig, OmegaConf
-
-    if isinstance(obj, DictConfig | ListConfig):
-        return OmegaConf.to_container(obj, resolve=True)
-    return obj
 
 
 @functools.lru_cache(maxsize=64)
