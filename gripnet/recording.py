@@ -34,7 +34,6 @@ from gripnet.errors import LayoutError, RecordingError
 from gripnet.schemas.recording import DESCRIPTIVE_META as DESCRIPTIVE_META
 from gripnet.schemas.recording import EVENT_KEYS, META_FILE, META_SCHEMA_VERSION, RecordingMeta
 from gripnet.schemas.recording import MANIFEST_COLUMNS as MANIFEST_COLUMNS
-from gripnet.schemas.recording import RESERVED_COLUMNS as RESERVED_COLUMNS
 from gripnet.schemas.recording import TRUTH_KEYS as TRUTH_KEYS
 from gripnet.sensors import SensorLayout
 

@@ -61,6 +61,7 @@ def register(subparsers: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from gripnet.deploy.export import export_model
+    from gripnet.deploy.manifest import PICKLE_FORMATS
 
     trainer = {"progress_bar": not args.quiet}
     manifest = export_model(
@@ -74,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"exported  {m['name']} ({m['kind']}) -> {args.out} ({where})")
     print(f"files     {files}, manifest.json, MODEL_CARD.md, MODEL_CARD.html")
     print(f"default   {manifest['default_format']} (runs without pickle)")
-    if "joblib" in manifest["files"]:
+    if any(f in manifest["files"] for f in PICKLE_FORMATS):
         print(f"warning   {PICKLE_WARNING}", file=sys.stderr)
     print(f"window    k={manifest['window']['k']} stride={manifest['window']['stride']}")
     cap = manifest["threshold_rule"]["max_early_release"]

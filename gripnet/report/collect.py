@@ -210,7 +210,8 @@ class Sweep:
         return [r for r in self.runs if r.split == split]
 
 
-def _number(v: float | None) -> float:
+def number(v: float | None) -> float:
+    """A value a JSON file may hold as null, as a float (null: NaN)."""
     return math.nan if v is None else float(v)
 
 
@@ -224,9 +225,9 @@ def _parse_curves(path: Path, rel: str) -> list[Curve]:
         curve = CurveFile.parse(item, where, ReportError)
         if xkey not in curve.model_fields_set:
             raise ReportError(f"{where}: missing field {xkey!r} (the x values of a {kind} curve)")
-        x = tuple(_number(v) for v in curve.x)
-        acc = tuple(_number(v) for v in curve.accuracy)
-        er = tuple(_number(v) for v in curve.early_release_rate)
+        x = tuple(number(v) for v in curve.x)
+        acc = tuple(number(v) for v in curve.accuracy)
+        er = tuple(number(v) for v in curve.early_release_rate)
         if not (len(x) == len(acc) == len(er)) or not x:
             raise ReportError(
                 f"{where}: {xkey}, accuracy and early_release_rate must be non-empty lists of one "

@@ -7,7 +7,6 @@ experiments that were not in the sweep) and when the data are synthetic.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -101,10 +100,6 @@ def _comparison(rows: Sequence[ComparisonRow]) -> dict[str, Any]:
     return {"header": [h for h, _ in cols], "body": [[f(r) for _, f in cols] for r in rows]}
 
 
-def _nan(v: Any) -> float:
-    return math.nan if v is None else v
-
-
 def _winner(w: dict[str, Any]) -> dict[str, Any]:
     """The winner section's text pieces, formatted (the template only lays them out)."""
     out: dict[str, Any] = {
@@ -131,7 +126,7 @@ def _winner(w: dict[str, Any]) -> dict[str, Any]:
             "n": ev["n"],
             "early_pct": pct(ev["early_rate"], digits=2),
             "upper95_pct": pct(ev["early_upper95"], digits=2),
-            "worst_pct": pct(_nan(ev.get("worst_fold_early_rate"))),
+            "worst_pct": pct(ev.get("worst_fold_early_rate")),
             "success_pct": pct(ev["success_rate"]),
             "late_pct": pct(ev["late_rate"]),
             "no_release_pct": pct(ev["no_release_rate"]),
@@ -141,15 +136,15 @@ def _winner(w: dict[str, Any]) -> dict[str, Any]:
     elif win:
         out |= {
             "kind": "frames",
-            "accuracy_pct": pct(_nan(win["accuracy"]), win.get("accuracy_std")),
-            "early_pct": pct(_nan(win["early_release_rate"]), digits=2),
+            "accuracy_pct": pct(win["accuracy"], win.get("accuracy_std")),
+            "early_pct": pct(win["early_release_rate"], digits=2),
         }
         out["notes"] = [win["export_note"]] if win.get("export_note") else []
     out["candidates"] = [
         [
             c["label"],
-            pct(_nan(c["accuracy"])),
-            pct(_nan(c["early_release_rate"]), digits=2),
+            pct(c["accuracy"]),
+            pct(c["early_release_rate"], digits=2),
             "yes" if c["qualifies"] else "no",
             c["why"],
         ]

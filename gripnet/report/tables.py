@@ -20,14 +20,13 @@ from typing import Any
 import numpy as np
 
 from gripnet.evaluation.events import event_outcome, event_summary, trials_to_certify
-from gripnet.report.collect import Run, split_sort_key, write_text_atomic
-from gripnet.schemas.metrics import AT_05, CAPPED
+from gripnet.report.collect import Run, number, split_sort_key, write_text_atomic
+from gripnet.schemas.metrics import AT_05, CAPPED, OPERATING_POINTS
 
 #: Outcomes of a replayed release (gripnet.evaluation.timing.OUTCOMES), in table order.
 OUTCOMES = ("unsafe_early", "safe_early", "on_time", "late", "never")
 
 #: Operating points a run reports: the fixed 0.5 threshold and the capped one chosen on validation.
-THRESHOLDS = (AT_05, CAPPED)
 
 
 def mean_std(values: Iterable[Any]) -> tuple[float, float]:
@@ -54,10 +53,6 @@ def _get(d: Mapping[str, Any] | None, *keys: str) -> Any:
             return None
         d = d.get(k)
     return d
-
-
-def _num(v: Any) -> float:
-    return math.nan if v is None else float(v)
 
 
 @dataclass(frozen=True)
@@ -135,8 +130,8 @@ def _fold_stats(run: Run, threshold: str, name: str) -> tuple[float, float]:
         return mean_std(_get(f, threshold, name) for f in folds)
     agg = run.metrics.get("aggregate") or {}
     if threshold == CAPPED:
-        return _num(_get(agg, CAPPED, name)), math.nan
-    return _num(agg.get(name)), _num(_get(agg, "std", name))
+        return number(_get(agg, CAPPED, name)), math.nan
+    return number(agg.get(name)), number(_get(agg, "std", name))
 
 
 def timing_records(run: Run, which: str = CAPPED) -> list[dict[str, Any]] | None:
@@ -193,7 +188,7 @@ def comparison_row(run: Run) -> ComparisonRow:
     agg = run.metrics.get("aggregate") or {}
     s = {
         (t, n): _fold_stats(run, t, n)
-        for t in THRESHOLDS
+        for t in OPERATING_POINTS
         for n in (
             "accuracy",
             "early_release_rate",
@@ -210,23 +205,23 @@ def comparison_row(run: Run) -> ComparisonRow:
         n = int(rel.get("n") or 0)
         tm = {
             "n": n,
-            "released": round(n * (1.0 - _num(rel.get("never_rate")))) if n else 0,
-            "err": _num(rel.get("mean_minus_release_s")),
+            "released": round(n * (1.0 - number(rel.get("never_rate")))) if n else 0,
+            "err": number(rel.get("mean_minus_release_s")),
             "err_std": math.nan,
             "abs_err": math.nan,
-            "minus_contact": _num(rel.get("mean_minus_contact_s")),
-            **{o: _num(rel.get(f"{o}_rate")) for o in OUTCOMES},
+            "minus_contact": number(rel.get("mean_minus_contact_s")),
+            **{o: number(rel.get(f"{o}_rate")) for o in OUTCOMES},
         }
     folds = run.folds
     infer = (
         mean_std(f.get("inference_ms_per_frame") for f in folds)
         if folds
-        else (_num(agg.get("inference_ms_per_frame")), math.nan)
+        else (number(agg.get("inference_ms_per_frame")), math.nan)
     )
     thr = (
         mean_std(f.get("threshold_capped") for f in folds)[0]
         if folds
-        else _num(_get(agg, CAPPED, "threshold"))
+        else number(_get(agg, CAPPED, "threshold"))
     )
     ev = _events(run, rows)
     worst = ev.get("worst_fold") or {}
@@ -250,7 +245,7 @@ def comparison_row(run: Run) -> ComparisonRow:
         no_release_rate_capped=s[CAPPED, "no_release_rate"][0],
         no_release_rate_capped_std=s[CAPPED, "no_release_rate"][1],
         threshold_capped=thr,
-        cap=_num(run.cap),
+        cap=number(run.cap),
         timing_n=int(tm["n"]),
         timing_released=int(tm["released"]),
         timing_err_s=tm["err"],
@@ -264,18 +259,18 @@ def comparison_row(run: Run) -> ComparisonRow:
         never_rate=tm["never"],
         events_n=int(ev.get("n") or 0),
         events_early=int((ev.get("counts") or {}).get("early") or 0),
-        events_early_rate=_num(_get(ev, "rates", "early")),
-        events_early_upper95=_num(ev.get("early_upper95")),
-        events_success_rate=_num(_get(ev, "rates", "success")),
-        events_late_rate=_num(_get(ev, "rates", "late")),
-        events_no_release_rate=_num(_get(ev, "rates", "no_release")),
+        events_early_rate=number(_get(ev, "rates", "early")),
+        events_early_upper95=number(ev.get("early_upper95")),
+        events_success_rate=number(_get(ev, "rates", "success")),
+        events_late_rate=number(_get(ev, "rates", "late")),
+        events_no_release_rate=number(_get(ev, "rates", "no_release")),
         events_worst_fold=str(worst.get("name") or worst.get("fold") or ""),
-        events_worst_fold_early_rate=_num(worst.get("early_rate")),
+        events_worst_fold_early_rate=number(worst.get("early_rate")),
         events_worst_fold_n=int(worst.get("n") or 0),
-        release_minus_ready_p50_s=_num(_get(ev, "release_minus_ready_s", "p50")),
+        release_minus_ready_p50_s=number(_get(ev, "release_minus_ready_s", "p50")),
         trials_to_certify=int(trials_to_certify(run.cap) or 0) if run.cap is not None else 0,
-        train_time_s=_num(agg.get("train_time_s")),
-        train_time_s_per_fold=_num(agg.get("train_time_s_per_fold")),
+        train_time_s=number(agg.get("train_time_s")),
+        train_time_s_per_fold=number(agg.get("train_time_s_per_fold")),
         inference_ms_per_frame=infer[0],
         inference_ms_per_frame_std=infer[1],
         model_kind=str(run.metrics.get("model_kind", "")),
@@ -316,7 +311,7 @@ def comparison_rows(runs: Iterable[Run]) -> list[ComparisonRow]:
 # -- formatting ---------------------------------------------------------------------------------
 
 
-def pct(v: float, std: float | None = None, digits: int = 1) -> str:
+def pct(v: float | None, std: float | None = None, digits: int = 1) -> str:
     """A fraction as a percentage (``n/a`` for NaN), with its spread when given."""
     if v is None or math.isnan(v):
         return "n/a"

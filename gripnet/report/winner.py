@@ -29,6 +29,7 @@ from gripnet.evaluation.events import GATES, not_yet_useful, passes_gate
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
 from gripnet.schemas.metrics import AT_05, CAPPED
+from gripnet.schemas.run import MODELS_DIR
 from gripnet.schemas.winner import WINNER_FILE as WINNER_FILE
 from gripnet.schemas.winner import WinnerFile
 
@@ -209,7 +210,7 @@ def choose_winner(
             )
     else:
         row = sorted(qualified, key=key)[0][0]
-        models = Path(row.run_dir) / "models"
+        models = Path(row.run_dir) / MODELS_DIR
         frame_acc = "accuracy_capped" if r.threshold == CAPPED else "accuracy"
         frame_er = "early_release_rate_capped" if r.threshold == CAPPED else "early_release_rate"
         winner = {

@@ -130,16 +130,17 @@ def write_report(worker: Worker) -> Path:
         profile, out / "waiting_time.png", title=f"{worker.name}: waiting time after first contact"
     )
     traces = _traces(worker, index, out)
+    rows = _chosen_rows(summary) if summary is not None else []
     page = render(
         name=worker.name,
         n_demonstrations=len(index),
         written=f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M}",
         synthetic=any(p.true_command_s is not None for p in profile),
-        model=_model_view(summary),
+        model=_model_view(summary, rows),
         card=None if summary is None else _copy_card(worker, summary["version"], out),
         wait=_wait_view(waits),
         waiting_png="waiting_time.png",
-        advice=_advice(ready.advice, summary),
+        advice=_advice(ready.advice, summary, rows),
         traces_png=traces,
     )
     return write_text_atomic(out / REPORT_FILE, page)
@@ -159,7 +160,9 @@ def _chosen_rows(summary: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def _model_view(summary: dict[str, Any] | None) -> dict[str, Any] | None:
+def _model_view(
+    summary: dict[str, Any] | None, rows: Sequence[dict[str, Any]]
+) -> dict[str, Any] | None:
     if summary is None:
         return None
     thr = float(summary["threshold"])
@@ -179,7 +182,7 @@ def _model_view(summary: dict[str, Any] | None) -> dict[str, Any] | None:
                 "n_test": r["n_test"],
                 "weak": _weak(r, summary["cap"]),
             }
-            for r in _chosen_rows(summary)
+            for r in rows
         ],
     }
 
@@ -191,11 +194,13 @@ def _wait_view(waits: np.ndarray) -> dict[str, Any] | None:
     return {"median": f"{np.median(waits):.2f}", "n": int(waits.size), "recommended": f"{rec:.2f}"}
 
 
-def _advice(advice: Sequence[str], summary: dict[str, Any] | None) -> list[str]:
+def _advice(
+    advice: Sequence[str], summary: dict[str, Any] | None, rows: Sequence[dict[str, Any]]
+) -> list[str]:
     """What to record next: the readiness advice, then each place the chosen model is weak."""
     out = list(advice)
     if summary is not None:
-        for r in _chosen_rows(summary):
+        for r in rows:
             if _weak(r, summary["cap"]):
                 out.append(
                     f"another demonstration with {r['what']}: the model is weak there "
