@@ -304,6 +304,11 @@ def test_fit_torch_builds_optimizer_logger_and_callbacks_from_their_configs(tmp_
     _, logged = fit(log_dir=tmp_path, name="fold0", logger=csv)
     assert (Path(logged["log_dir"]) / "metrics.csv").is_file()
     assert not list(tmp_path.rglob("events.out.tfevents.*"))
+    # the logged hyperparameters are the optimiser's, not the module's defaults
+    sgd = {"_target_": "torch.optim.SGD", "_partial_": True, "lr": 0.5}
+    _, logged = fit(log_dir=tmp_path, name="fold1", logger=csv, optimizer=sgd)
+    hparams = OmegaConf.load(Path(logged["log_dir"]) / "hparams.yaml")
+    assert hparams.lr == 0.5 and hparams.optimizer_config["_target_"] == "torch.optim.SGD"
     with pytest.raises(ValueError, match="trainer config: .*'lightning.NoSuchTrainer'"):
         fit(_target_="lightning.NoSuchTrainer")
 

@@ -100,6 +100,7 @@ class GripLightningModule(L.LightningModule):
         weight_decay: float = 1e-4,
         pos_weight: float | None = None,
         optimizer: OptimizerFactory | None = None,
+        optimizer_config: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.net = net
@@ -107,7 +108,8 @@ class GripLightningModule(L.LightningModule):
         self.weight_decay = float(weight_decay)
         self.pos_weight = None if pos_weight is None else float(pos_weight)
         # ``optimizer`` (a model config's ``_partial_`` optimiser) takes the parameters; without
-        # one, AdamW with lr and weight_decay.
+        # one, AdamW with lr and weight_decay. ``optimizer_config`` is that config, logged with
+        # the hyperparameters (lr and weight_decay are then the ones it sets).
         self.optimizer = optimizer
         self.save_hyperparameters(ignore=["net", "optimizer"])
         self.val_acc = BinaryAccuracy()
@@ -245,10 +247,20 @@ def fit_torch(
     the CPU in eval mode.
     """
     L.seed_everything(seed, workers=True, verbose=False)
+    optimizer_config = None
     if optimizer is not None and not callable(optimizer):
+        # What the hyperparameter logs record is what the optimiser is built with.
+        optimizer_config = dict(optimizer)
+        lr = float(optimizer_config.get("lr", lr))
+        weight_decay = float(optimizer_config.get("weight_decay", weight_decay))
         optimizer = _partial(optimizer, "optimizer")
     module = GripLightningModule(
-        net, lr=lr, weight_decay=weight_decay, pos_weight=pos_weight, optimizer=optimizer
+        net,
+        lr=lr,
+        weight_decay=weight_decay,
+        pos_weight=pos_weight,
+        optimizer=optimizer,
+        optimizer_config=optimizer_config,
     )
     module.train()  # Lightning keeps the modes it is given; nets may come in eval mode
     history = _History()
