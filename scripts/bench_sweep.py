@@ -49,9 +49,6 @@ from profile_sweep import (  # noqa: E402
 
 PATHS = ("previous", "current")
 SAME_BYTES = ("predictions.csv", "calibration.json", "release_timing.json")
-# metrics.json fields that hold wall-clock times (they differ between any two runs)
-CLOCK_FIELDS = {"train_time_s", "train_time_s_per_fold", "calibration_time_s"}
-CLOCK_FIELDS |= {"inference_ms_per_frame"}
 
 
 def _previous_window_frames(index: Any, rec: int, frames: np.ndarray, k: int, stride: int) -> Any:
@@ -113,7 +110,8 @@ def _run_job(
         proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
-    ok = os.waitstatus_to_exitcode(status) == 0
+    proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
+    ok = proc.returncode == 0
     inner = json.loads(Path(f"{out}.timing.json").read_text()) if ok else {}
     return {
         "ok": ok,
@@ -127,22 +125,16 @@ def _run_job(
     }
 
 
-def _strip_clock(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _strip_clock(v) for k, v in value.items() if k not in CLOCK_FIELDS}
-    if isinstance(value, list):
-        return [_strip_clock(v) for v in value]
-    return value
-
-
 def compare_runs(a: Path, b: Path) -> list[str]:
     """What differs between two run folders of the same job (empty: the same results)."""
     diffs = []
     for name in SAME_BYTES:
         if (a / name).read_bytes() != (b / name).read_bytes():
             diffs.append(name)
-    ma = _strip_clock(json.loads((a / "metrics.json").read_text()))
-    mb = _strip_clock(json.loads((b / "metrics.json").read_text()))
+    from gripnet.experiment import without_wall_clock
+
+    ma = without_wall_clock(json.loads((a / "metrics.json").read_text()))
+    mb = without_wall_clock(json.loads((b / "metrics.json").read_text()))
     if ma != mb:
         keys = sorted(k for k in set(ma) | set(mb) if ma.get(k) != mb.get(k))
         diffs.append(f"metrics.json ({', '.join(keys)})")

@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
-CONF = ROOT / "conf"
 SPLITS = ("known", "location", "gesture")
 
 
@@ -67,22 +66,11 @@ def dataset_overrides(seed: int, data: str | None) -> list[str]:
 
 def compose_split(split: str, overrides: Sequence[str]) -> Any:
     """The configuration of the ``split=<split>`` job of ``experiment=paper_table4``."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
     from omegaconf import open_dict
 
-    from gripnet.configstore import register_configs
+    from gripnet.configstore import compose_train
 
-    register_configs()  # conf/train.yaml's defaults name gripnet's structured configs
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            cfg = compose(
-                config_name="train",
-                overrides=["experiment=paper_table4", f"split={split}", *overrides],
-            )
-    finally:
-        GlobalHydra.instance().clear()
+    cfg = compose_train(["experiment=paper_table4", f"split={split}", *overrides])
     with open_dict(cfg):
         cfg.paths.root_dir = str(ROOT) if cfg.paths.root_dir == "." else cfg.paths.root_dir
         cfg.paths.output_dir = "unused"  # run_experiment is given its folder explicitly

@@ -39,10 +39,17 @@ from pathlib import Path
 from typing import Any
 
 STAGES = ("read", "fit", "threshold", "inference", "replay", "write", "other")
-COMPARE_MODELS = (
-    "pressure_sum,svm,random_forest,mlp,ensemble,hgb,minirocket,cnn,gru,tcn"  # experiment=compare
-)
-COMPARE_SPLITS = "known_blocked,location,gesture"
+
+
+def _compare_sweep() -> tuple[str, str]:
+    """The models and splits ``experiment=compare`` sweeps (``conf/experiment/compare.yaml``)."""
+    from gripnet.configs import read_config
+
+    params = read_config("experiment/compare.yaml").hydra.sweeper.params
+    return str(params.model), str(params.split)
+
+
+COMPARE_MODELS, COMPARE_SPLITS = _compare_sweep()
 
 
 class StageTimer:
@@ -128,31 +135,21 @@ def _patch(timer: StageTimer) -> Callable[[], None]:
 
 
 def _compose(data: str, model: str, split: str, folds: list[int], extra: list[str]) -> Any:
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
     from omegaconf import open_dict
 
-    from gripnet.configstore import register_configs
+    from gripnet.configstore import compose_train
 
-    register_configs()  # conf/train.yaml's defaults name gripnet's structured configs
-    conf = Path(__file__).resolve().parent.parent / "conf"
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-            cfg = compose(
-                config_name="train",
-                overrides=[
-                    "experiment=compare",
-                    f"data.path={data}",
-                    f"model={model}",
-                    f"split={split}",
-                    f"folds=[{','.join(map(str, folds))}]",
-                    "trainer.progress_bar=false",
-                    *extra,
-                ],
-            )
-    finally:
-        GlobalHydra.instance().clear()
+    cfg = compose_train(
+        [
+            "experiment=compare",
+            f"data.path={data}",
+            f"model={model}",
+            f"split={split}",
+            f"folds=[{','.join(map(str, folds))}]",
+            "trainer.progress_bar=false",
+            *extra,
+        ]
+    )
     with open_dict(cfg):
         cfg.paths.output_dir = "unused"
     return cfg

@@ -119,33 +119,18 @@ CONF = Path(__file__).resolve().parent.parent / "conf"
 
 @pytest.fixture()
 def compose_config() -> Iterator[Callable[..., Any]]:
-    """``compose(overrides, config_name="train", return_hydra_config=False)`` on ``conf/``.
+    """``compose(overrides, return_hydra_config=False)`` of ``conf/train.yaml``.
 
-    Composes as ``gripnet-train`` does (:func:`gripnet.configstore.initialize_configs`: the
+    Composes as ``gripnet-train`` does (:func:`gripnet.configstore.compose_train`: the
     checkout's ``conf/`` and gripnet's structured configs), each call in a fresh Hydra.
     """
-    from hydra import compose
     from hydra.core.global_hydra import GlobalHydra
 
     from gripnet.configs import config_path
-    from gripnet.configstore import initialize_configs
+    from gripnet.configstore import compose_train
 
     assert Path(config_path()) == CONF, "tests compose this checkout's conf/"
-
-    def _compose(
-        overrides: Sequence[str] = (),
-        *,
-        config_name: str = "train",
-        return_hydra_config: bool = False,
-    ) -> Any:
-        with initialize_configs():
-            return compose(
-                config_name=config_name,
-                overrides=list(overrides),
-                return_hydra_config=return_hydra_config,
-            )
-
-    yield _compose
+    yield compose_train
     GlobalHydra.instance().clear()
 
 

@@ -5,7 +5,7 @@ synthetic set) runs three times: with the basic launcher, with ``hydra/launcher=
 (real submitit job processes: the code path of ``submitit_slurm`` without the scheduler) and
 with ``hydra/launcher=ray`` on a Ray cluster that the test starts (``ray start --head``) and
 stops. Every job's ``metrics.json`` must equal the basic launcher's, field by field, except the
-ones in :data:`VARYING` (see there why).
+ones in :data:`WALL_CLOCK_FIELDS` (see there why).
 """
 
 from __future__ import annotations
@@ -28,17 +28,15 @@ from typing import Any
 import pytest
 from conftest import require_plugin
 
+from gripnet.experiment import WALL_CLOCK_FIELDS, without_wall_clock
+
 pytestmark = [pytest.mark.slow, pytest.mark.launchers]
 
 REPO = Path(__file__).resolve().parent.parent
 
-#: Wall-clock durations, measured anew by every run on every launcher (and in folds and the
-#: aggregate alike): they say how long the job took on that host, not what it computed. Every
-#: other field is compared, the dataset path, split hash and library versions included: the
-#: jobs read one dataset folder and one saved split file and run in this interpreter.
-VARYING = frozenset(
-    {"train_time_s", "train_time_s_per_fold", "inference_ms_per_frame", "calibration_time_s"}
-)
+#: Every field but the wall-clock durations (WALL_CLOCK_FIELDS) is compared, the dataset path,
+#: split hash and library versions included: the jobs read one dataset folder and one saved
+#: split file and run in this interpreter.
 
 SWEEP = [
     "model=pressure_sum,random_forest",
@@ -74,14 +72,6 @@ def _sweep(
     return sweep_dir, proc.stdout + proc.stderr
 
 
-def _strip(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items() if k not in VARYING}
-    if isinstance(value, list):
-        return [_strip(v) for v in value]
-    return value
-
-
 def _metrics(sweep_dir: Path) -> dict[str, dict[str, Any]]:
     return {
         p.parent.name: json.loads(p.read_text()) for p in sorted(sweep_dir.glob("*/metrics.json"))
@@ -99,8 +89,10 @@ def _same_as_basic(sweep_dir: Path, basic: Path) -> None:
     assert sorted(want) == ["0_pressure_sum_location", "1_random_forest_location"]
     assert sorted(got) == sorted(want), f"{sweep_dir}: jobs {sorted(got)}"
     for job, m in want.items():
-        assert VARYING <= set(m["aggregate"]), "an excluded field no longer exists: update VARYING"
-        assert _strip(got[job]) == _strip(m), (
+        assert WALL_CLOCK_FIELDS <= set(m["aggregate"]), (
+            "an excluded field no longer exists: update WALL_CLOCK_FIELDS"
+        )
+        assert without_wall_clock(got[job]) == without_wall_clock(m), (
             f"{job}: metrics.json differs from the basic launcher's"
         )
 

@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "profile_sweep.py"
-TIMING = ("train_time_s", "train_time_s_per_fold", "inference_ms_per_frame", "calibration_time_s")
 
 
 @pytest.fixture(scope="module")
@@ -35,12 +34,6 @@ def test_a_call_inside_an_open_stage_counts_to_that_stage(ps):
 
     assert list(timer.wrap_iter("read", fold_samples)()) == [1, 5]
     assert timer.calls["read"] == 3 and timer.calls["inference"] == 1  # 2 items + the stop
-
-
-def _strip(m: dict) -> dict:
-    agg = {k: v for k, v in m["aggregate"].items() if k not in TIMING}
-    folds = [{k: v for k, v in f.items() if k not in TIMING} for f in m["folds"]]
-    return {**m, "aggregate": agg, "folds": folds}
 
 
 def test_profiled_runs_write_the_metrics_of_unprofiled_ones(ps, labelled_dataset, tmp_path, capsys):
@@ -80,4 +73,6 @@ def test_profiled_runs_write_the_metrics_of_unprofiled_ones(ps, labelled_dataset
     cfg = ps._compose(str(labelled_dataset), "random_forest", "gesture", [0], overrides)
     plain = ex.run_experiment(cfg, tmp_path / "plain")
     assert len(profiled["folds"]) == 1
-    assert _strip(profiled) == _strip(json.loads(json.dumps(ex.json_safe(plain))))
+    assert ex.without_wall_clock(profiled) == ex.without_wall_clock(
+        json.loads(json.dumps(ex.json_safe(plain)))
+    )

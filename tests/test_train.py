@@ -4,15 +4,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gripnet.curves import run_curve
-from gripnet.experiment import run_experiment
-
-CONF = Path(__file__).resolve().parent.parent / "conf"
+from gripnet.experiment import run_experiment, without_wall_clock
 
 
 def test_runner_writes_metrics_with_the_contract_keys(labelled_dataset, tmp_path, run_cfg):
@@ -53,14 +50,7 @@ def test_same_seed_same_numbers_and_every_model_sees_one_split(labelled_dataset,
     b = run_experiment(
         run_cfg(labelled_dataset, ["model=random_forest", "split=gesture"]), tmp_path / "b"
     )
-    timing = (
-        "train_time_s",
-        "train_time_s_per_fold",
-        "inference_ms_per_frame",
-        "calibration_time_s",
-    )
-    strip = lambda m: {k: v for k, v in m["aggregate"].items() if k not in timing}  # noqa: E731
-    assert strip(a) == strip(b)
+    assert without_wall_clock(a["aggregate"]) == without_wall_clock(b["aggregate"])
     assert a["aggregate"]["accuracy"] == b["aggregate"]["accuracy"]
     c = run_experiment(run_cfg(labelled_dataset, ["model=mlp", "split=gesture"]), tmp_path / "c")
     assert a["split_hash"] == c["split_hash"]
@@ -163,5 +153,6 @@ def test_the_compare_sweep_guards_known_blocked_by_its_longest_window(compose_co
     specs = [model_spec(compose_config([f"model={m}"]).model) for m in models]
     fps = make_glove(0).layout.fps
     longest = max(window_span(s.k, s.stride) for s in specs)
-    assert longest > 1.0 * fps  # the default guard of 1 s would not do
+    default_guard_s = compose_config(["split=known_blocked"]).split.guard_s
+    assert longest > default_guard_s * fps  # the split's own guard would not do
     assert cfg.split.guard_s * fps >= longest
