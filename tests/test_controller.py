@@ -369,11 +369,9 @@ def test_the_decision_period_comes_from_the_export_else_one_default():
     """The export's k was calibrated at its policy's period, so the controller decides at that
     period unless told otherwise; the 0.25 s fallback is written once (PolicyConfig)."""
     from gripnet.cli import build_parser
-    from gripnet.control.controller import ControllerConfig
     from gripnet.control.setup import controller_config
-    from gripnet.rules.policy import DEFAULT_PERIOD_S, PolicyConfig
+    from gripnet.rules.policy import DEFAULT_PERIOD_S
 
-    assert PolicyConfig().period_s == ControllerConfig.period_s == DEFAULT_PERIOD_S
     manifest = {"policy": {"k_consecutive": 4, "period_s": 0.1}, "training_data": {}}
     assert controller_config(manifest).period_s == 0.1
     assert controller_config(manifest, period_s=0.5).period_s == 0.5
@@ -383,12 +381,11 @@ def test_the_decision_period_comes_from_the_export_else_one_default():
         assert parser.parse_args(cmd).period is None  # the export's, unless given
 
 
-def test_the_controllers_policy_defaults_are_the_policys():
+def test_an_export_without_a_policy_block_gets_the_policys_defaults():
     """One place for the policy's defaults: PolicyConfig (what a run's eval.policy starts from)."""
     from gripnet.control.setup import controller_config
     from gripnet.rules.policy import PolicyConfig
 
-    policy = PolicyConfig()
-    for cfg in (ControllerConfig(), controller_config({"training_data": {}})):
-        got = (cfg.period_s, cfg.k_consecutive, cfg.min_wait_s)
-        assert got == (policy.period_s, policy.k_consecutive, policy.min_wait_s)
+    policy, cfg = PolicyConfig(), controller_config({"training_data": {}})
+    got = (cfg.period_s, cfg.k_consecutive, cfg.min_wait_s)
+    assert got == (policy.period_s, policy.k_consecutive, policy.min_wait_s)

@@ -21,7 +21,7 @@ import pytest
 from gripnet.data.splits import load_split, save_split
 from gripnet.errors import DatasetError, GripnetError, ModelLoadError, RecordingError, SplitError
 from gripnet.recording import read_meta, update_meta
-from gripnet.schemas import FILE_SCHEMAS, ListFile, json_schema_text
+from gripnet.schemas import FILE_SCHEMAS, ListFile
 from gripnet.schemas.curves import CurveFile
 from gripnet.schemas.export import ExportManifest
 from gripnet.schemas.labeling import LabelingFile
@@ -285,9 +285,9 @@ def test_committed_json_schemas_are_current(tmp_path):
     assert fresh == {p.name: p.read_text() for p in committed.glob("*.schema.json")}, (
         "docs/schemas/ is out of date: run `python scripts/gen_schemas.py`"
     )
-    assert set(fresh) == {f"{m.schema_name}.schema.json" for m in FILE_SCHEMAS}
+    names = [m.schema_name for m in FILE_SCHEMAS]
+    assert len(set(names)) == len(names) and set(fresh) == {f"{n}.schema.json" for n in names}
     for m in FILE_SCHEMAS:
-        assert json_schema_text(m) == fresh[f"{m.schema_name}.schema.json"]
         schema = json.loads(fresh[f"{m.schema_name}.schema.json"])
         if issubclass(m, ListFile):  # a list of rows: each row refuses unknown keys
             assert schema["type"] == "array"

@@ -518,7 +518,7 @@ def read_tekscan(
             None,
             f"END_FRAME {end_frame} is before START_FRAME {start_frame}",
         )
-    mirror = {k: _header_int(h, k, path, minimum=0) or 0 for k in ("MIRROR_ROW", "MIRROR_COL")}
+    flips = {k: _header_int(h, k, path, minimum=0) or 0 for k in ("MIRROR_ROW", "MIRROR_COL")}
 
     if "UNITS" in h.values:
         try:
@@ -592,9 +592,9 @@ def read_tekscan(
 
     frames = frames_flat.reshape(n, rows, cols)
     grid = mask.reshape(rows, cols)
-    if mirror["MIRROR_ROW"]:
+    if flips["MIRROR_ROW"]:
         frames, grid = frames[:, ::-1, :], grid[::-1, :]
-    if mirror["MIRROR_COL"]:
+    if flips["MIRROR_COL"]:
         frames, grid = frames[:, :, ::-1], grid[:, ::-1]
     frames = np.ascontiguousarray(frames, dtype=np.float32)
     integers = False

@@ -377,8 +377,6 @@ def make_pressure_sum(
     )
 
 
-# hgb's own settings (pooling, threads); its other params go to the boosting classifier.
-
 _THREADPOOLS: Any = None
 
 
