@@ -960,6 +960,9 @@ ONNX_VARIANTS = {
         2,
     ),
     "minirocket": ({"pool": "regions", "n_features": 336}, 12, 1),
+    # graphs that read only some frames of each window (the newest and the lagged ones)
+    "hgb_last": ({"pool": "grid", "grid": [2, 2], "lags": [2], "max_iter": 10}, 5, 3),
+    "hgb_none": ({"pool": "regions", "frames": "none", "lags": [1, 4], "max_iter": 10}, 5, 1),
 }
 
 
@@ -1001,6 +1004,34 @@ def test_onnx_graphs_match_every_estimator_variant(variant):
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-5)
     one = session.run(None, {"frames": frames[100:101]})[0]  # batch 1 gives the batch's number
     np.testing.assert_allclose(one, got[100:101], rtol=0, atol=1e-6)
+
+
+def test_a_graph_reads_only_the_window_frames_its_features_use():
+    """Pooled features of the newest frame and a few lags read those frames of the raw input
+    and no other; a voting model reads the union of its members' frames."""
+    from sklearn.ensemble import VotingClassifier
+    from sklearn.pipeline import make_pipeline
+
+    from gripnet.deploy.onnx_graph import _positions_read
+    from gripnet.models.features import PressureFeatures
+
+    layout = layout_from_mask(np.ones((2, 2), dtype=bool))
+    x = np.zeros((2, 8 * 4))
+
+    def pf(**kw):
+        return PressureFeatures(layout=layout, k=8, **kw).fit(x)
+
+    assert pf(frames="last", lags=[1, 5]).positions_read() == [2, 6, 7]
+    assert pf(frames="none", lags=[3]).positions_read() == [4, 7]
+    assert pf(frames="last").positions_read() == [7]
+    assert pf(frames="all").positions_read() == list(range(8))
+    assert pf(frames="last", lags=[2], stability=True).positions_read() == list(range(8))
+    a = make_pipeline(pf(frames="last", lags=[1]))
+    b = make_pipeline(pf(frames="none", lags=[4]))
+    voting = VotingClassifier([("a", a), ("b", b)])
+    voting.estimators_ = [a, b]
+    assert _positions_read(voting, 8) == {3, 6, 7}
+    assert _positions_read(make_pipeline(VotingClassifier([])), 8) == set(range(8))
 
 
 def test_scope_facts_and_the_card_take_an_unknown_mass():

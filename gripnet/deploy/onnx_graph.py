@@ -4,6 +4,9 @@ The graph takes what the other formats take -- the last ``span`` raw frames of a
 ``frames`` ``[N, span, rows, cols]`` float32 in layout units, ``N`` free -- and returns
 ``p_release`` ``[N]`` float32. The window's stride, the sensel gather and every scaler live
 inside it, so a controller written in C++ (or anything with ONNX Runtime) needs nothing else.
+Where every path of a model starts with pooled features of a few window frames (the newest and
+the lagged ones), the graph gathers only those frames of the input: copying raw frames is most
+of such a graph's cost.
 
 * torch nets: :func:`torch_onnx`, ``torch.onnx.export`` of :class:`~gripnet.deploy.artifacts.
   ReleaseNet` with a dynamic batch axis.
@@ -47,6 +50,8 @@ class GraphBuilder:
         self.initializers: list[Any] = []
         self.opsets: dict[str, int] = {"": OPSET}
         self._n = 0
+        # The window positions (0 oldest .. k-1 newest) whose frames the features tensor holds.
+        self.positions: list[int] = []
 
     def name(self, hint: str) -> str:
         self._n += 1
@@ -263,11 +268,14 @@ def _pressure_features(g: GraphBuilder, pf: Any, x: str) -> tuple[str, int]:
     ends = list(pf.starts_[1:]) + [len(pf.gather_)]
     for j, (s, e) in enumerate(zip(pf.starts_, ends, strict=True)):
         pool[pf.gather_[s:e], j] = 1.0
-    z3 = g.op("Reshape", g.double(x), g.const([0, k, n_sensels], "shape", np.int64))
-    z = g.op("MatMul", z3, g.const(pool, "pool"))  # [N, k, C]
+    m = len(g.positions)
+    if not set(pf.positions_read()) <= set(g.positions):
+        raise UnsupportedModel("pooled features over window frames the graph does not read")
+    z3 = g.op("Reshape", g.double(x), g.const([0, m, n_sensels], "shape", np.int64))
+    z = g.op("MatMul", z3, g.const(pool, "pool"))  # [N, m, C]
 
     def frame(t: int) -> str:  # [N, C]
-        return g.op("Gather", z, g.const(np.int64(t), "t"), axis=1)
+        return g.op("Gather", z, g.const(np.int64(g.positions.index(t)), "t"), axis=1)
 
     parts, n_out = [], 0
     if pf.frames == "all":
@@ -450,6 +458,24 @@ def _proba(g: GraphBuilder, est: Any, x: str, n: int) -> str:
     return _unsupported(est)
 
 
+def _positions_read(est: Any, k: int) -> set[int]:
+    """The window positions whose frames ``est``'s probabilities depend on (all but where its
+    every path starts with pooled features that read a few of them)."""
+    from sklearn.ensemble import StackingClassifier, VotingClassifier
+    from sklearn.pipeline import Pipeline
+
+    from gripnet.models.features import PressureFeatures
+    from gripnet.models.sklearn_models import OpenMPThreads
+
+    if isinstance(est, Pipeline) and isinstance(est.steps[0][1], PressureFeatures):
+        return set(est.steps[0][1].positions_read())
+    if isinstance(est, OpenMPThreads):
+        return _positions_read(est.estimator_, k)
+    if isinstance(est, (VotingClassifier, StackingClassifier)):
+        return set().union(*(_positions_read(m, k) for m in est.estimators_))
+    return set(range(k))
+
+
 def _unsupported(est: Any) -> str:
     raise UnsupportedModel(f"no ONNX graph for {type(est).__name__}")
 
@@ -461,17 +487,24 @@ def sklearn_onnx(art: Any) -> bytes:
     g = GraphBuilder()
     rows, cols = art.shape
     k, stride, span = art.k, art.stride, art.span
-    x = g.op(
-        "Slice",
-        INPUT,
-        g.const([0], "s", np.int64),
-        g.const([span], "e", np.int64),
-        g.const([1], "a", np.int64),
-        g.const([stride], "step", np.int64),
-    )  # [N, k, rows, cols]
-    x = g.op("Reshape", x, g.const([0, k, rows * cols], "shape", np.int64))
+    g.positions = list(range(k))
+    if art.compiled is None:
+        g.positions = sorted(_positions_read(art.estimator, k))
+    if len(g.positions) == k:
+        x = g.op(
+            "Slice",
+            INPUT,
+            g.const([0], "s", np.int64),
+            g.const([span], "e", np.int64),
+            g.const([1], "a", np.int64),
+            g.const([stride], "step", np.int64),
+        )  # [N, k, rows, cols]
+    else:  # only the frames the features read: copying raw frames is most of the cost
+        x = g.op("Gather", INPUT, g.const(np.array(g.positions) * stride, "f", np.int64), axis=1)
+    m = len(g.positions)
+    x = g.op("Reshape", x, g.const([0, m, rows * cols], "shape", np.int64))
     x = g.op("Gather", x, g.const(art.sensel_index, "sensels", np.int64), axis=2)
-    n = k * len(art.sensel_index)
+    n = m * len(art.sensel_index)
     x = g.op("Reshape", x, g.const([0, n], "shape", np.int64))  # sensel features, float32
     if art.compiled is not None:
         p = _svm(g, art.compiled, x)

@@ -185,6 +185,19 @@ class PressureFeatures(TransformerMixin, BaseEstimator):
             return np.zeros((0, self.n_channels_))
         return np.add.reduceat(frames[:, self.gather_], self.starts_, axis=1)
 
+    def positions_read(self) -> list[int]:
+        """The window positions (0 oldest .. k-1 newest) the features depend on.
+
+        A deployed graph reads only these frames of each window: with ``frames='last'`` and
+        a few lags that is a handful of the ``k``, and reading raw frames dominates its cost.
+        """
+        check_is_fitted(self)
+        k = int(self.k)
+        if self.frames == "all" or self.stability:
+            return list(range(k))
+        read = {k - 1} if self.frames == "last" or self.lags_ else set()
+        return sorted(read | {k - 1 - lag for lag in self.lags_})
+
     def transform(self, X: Any) -> np.ndarray:
         """``[N, n_features_out]`` float64 features (columns as in the module text)."""
         return self.from_pooled(self.pooled(X))
