@@ -73,6 +73,8 @@ def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
         "What to record next",
         "too early",
         "Synthetic",
+        # the policy the version's manifest names, here the default
+        "two checks in a row (checks every 0.25 s).",
     ):
         assert text in page
     assert (w.report_dir / "demonstrations.png").stat().st_size > 10_000
@@ -237,6 +239,7 @@ def test_worker_page_escapes_every_user_text():
             "version": evil,
             "name": evil,
             "sure": "at least 60 % sure",
+            "rule": evil,
             "qualified": False,
             "why": evil,
             "rows": [
@@ -250,8 +253,8 @@ def test_worker_page_escapes_every_user_text():
         card=evil,
     )
     assert "<img src=x" not in text and "&lt;img src=x onerror=alert(1)&gt; &amp; co" in text
-    # title, heading, version, model, why, the card's link and text, row, wait, advice
-    assert text.count("&amp; co") == 10
+    # title, heading, version, model, rule, why, the card's link and text, row, wait, advice
+    assert text.count("&amp; co") == 11
     assert "<tr style='background:#fdecea'>" in text and "<p class='bad'>Why this model" in text
     assert "gripnet control --min-wait 0.90" in text and "Synthetic" not in text
 
@@ -274,3 +277,15 @@ def test_readiness_leaves_out_demonstrations_whose_setting_is_unknown():
     assert any("2 demonstration(s) recorded as unknown (r2, r3)" in a for a in r.advice)
     assert not any("unknown setting at another grip location" in a for a in r.advice)
     assert readiness(unknown).splits == ()
+
+
+def test_the_worker_page_states_the_policy_the_export_runs():
+    """A tuned k, period or minimum wait reaches the page's sentence (it was fixed text)."""
+    from gripnet.workers.report import policy_in_words
+
+    assert policy_in_words({"k_consecutive": 1, "period_s": 0.25}) == (
+        "at one check (checks every 0.25 s)"
+    )
+    assert policy_in_words({"k_consecutive": 8, "period_s": 0.1, "min_wait_s": 0.6}) == (
+        "8 checks in a row (checks every 0.1 s), and never sooner than 0.6 s after first contact"
+    )

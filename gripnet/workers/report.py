@@ -10,7 +10,8 @@ labels and command; and what to record next.
 from __future__ import annotations
 
 import datetime as _dt
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from gripnet.atomic import write_text_atomic
 from gripnet.data.index import DatasetIndex
+from gripnet.rules.policy import PolicyConfig
 from gripnet.schemas.metrics import CAPPED, METRICS_FILE, MetricsFile
 from gripnet.templates import render_template
 from gripnet.workers.registry import Worker, WorkerError
@@ -131,12 +133,13 @@ def write_report(worker: Worker) -> Path:
     )
     traces = _traces(worker, index, out)
     rows = _chosen_rows(summary) if summary is not None else []
+    policy = None if summary is None else _policy(worker, summary["version"])
     page = render(
         name=worker.name,
         n_demonstrations=len(index),
         written=f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M}",
         synthetic=any(p.true_command_s is not None for p in profile),
-        model=_model_view(summary, rows),
+        model=_model_view(summary, rows, policy),
         card=None if summary is None else _copy_card(worker, summary["version"], out),
         wait=_wait_view(waits),
         waiting_png="waiting_time.png",
@@ -160,8 +163,30 @@ def _chosen_rows(summary: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def _policy(worker: Worker, version: str) -> dict[str, Any]:
+    """The release policy the version's export runs (its manifest's ``policy``)."""
+    from gripnet.deploy.manifest import read_manifest
+
+    policy = read_manifest(worker.models / version).get("policy")
+    return dict(policy) if policy else asdict(PolicyConfig())
+
+
+def policy_in_words(policy: Mapping[str, Any]) -> str:
+    """``"two checks in a row (checks every 0.25 s)"`` for the policy the robot runs."""
+    k = int(policy["k_consecutive"])
+    words = {1: "at one check", 2: "two checks in a row", 3: "three checks in a row"}
+    text = words.get(k, f"{k} checks in a row")
+    text += f" (checks every {float(policy['period_s']):g} s)"
+    wait = float(policy.get("min_wait_s") or 0.0)
+    if wait > 0:
+        text += f", and never sooner than {wait:g} s after first contact"
+    return text
+
+
 def _model_view(
-    summary: dict[str, Any] | None, rows: Sequence[dict[str, Any]]
+    summary: dict[str, Any] | None,
+    rows: Sequence[dict[str, Any]],
+    policy: Mapping[str, Any] | None = None,
 ) -> dict[str, Any] | None:
     if summary is None:
         return None
@@ -169,6 +194,7 @@ def _model_view(
     return {
         "version": summary["version"],
         "name": summary["model"],
+        "rule": policy_in_words(policy or asdict(PolicyConfig())),
         "sure": "never (no safe setting was found)"
         if thr > 1
         else f"at least {100 * thr:.0f} % sure",
