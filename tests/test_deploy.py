@@ -831,6 +831,22 @@ def test_a_model_npz_with_an_object_array_is_refused(exports, tmp_path):
     load_classifier(folder)
 
 
+@pytest.mark.parametrize(("name", "fmt"), [("svm", "npz"), ("svm", "joblib"), ("hgb", "onnx")])
+def test_a_manifest_whose_window_differs_from_the_model_file_is_refused(
+    exports, tmp_path, name, fmt
+):
+    """The manifest is not hashed: an edited window would feed the model the wrong frames."""
+    folder = tmp_path / "m"
+    shutil.copytree(exports[name].folder, folder)
+    load_classifier(folder, format=fmt)
+    m = json.loads((folder / "manifest.json").read_text())
+    k, stride = m["window"]["k"], m["window"]["stride"]
+    m["window"] = {"k": k + 1, "stride": stride, "span": (k) * stride + 1}
+    (folder / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ModelLoadError, match="window does not match its manifest"):
+        load_classifier(folder, format=fmt)
+
+
 def test_a_model_skops_with_an_untrusted_type_is_refused(exports, tmp_path):
     import skops.io as sio
 

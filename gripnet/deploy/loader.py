@@ -306,4 +306,28 @@ def load_classifier(
         import torch
 
         impl = torch.export.load(buffer).module()
+    _check_file_window(impl, fmt, manifest, file)
     return DeployedClassifier(folder, manifest, fmt, impl, warnings=notes)
+
+
+def _check_file_window(impl: Any, fmt: str, manifest: dict[str, Any], file: Path) -> None:
+    """The model file's own window and grid are the manifest's: the manifest carries no hash,
+    and the controller feeds each decision the manifest's ``span`` frames of its grid."""
+    w, grid = manifest["window"], [int(v) for v in manifest["layout"]["shape"]]
+    want = f"k={w['k']}, stride={w['stride']}, span={w['span']}, grid {grid}"
+    if fmt in ("joblib", "npz", "skops"):
+        got_window = (int(impl.k), int(impl.stride), int(impl.span))
+        got_grid = [int(v) for v in impl.shape]
+        have = f"k={got_window[0]}, stride={got_window[1]}, span={got_window[2]}, grid {got_grid}"
+        ok = got_window == (int(w["k"]), int(w["stride"]), int(w["span"])) and got_grid == grid
+    elif fmt == "onnx":
+        dims = list(impl.get_inputs()[0].shape)[1:]
+        have = f"input frames [N, {', '.join(str(d) for d in dims)}]"
+        want = f"[N, {w['span']}, {grid[0]}, {grid[1]}] (span {w['span']}, grid {grid})"
+        ok = dims == [int(w["span"]), *grid]
+    else:  # torch programs take any span; their window lives in the traced net
+        return
+    if not ok:
+        raise ModelLoadError(
+            f"{file}: the model file's window does not match its manifest: {have}, manifest {want}"
+        )
