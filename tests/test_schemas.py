@@ -175,6 +175,12 @@ def _bad(name: str, edit) -> Any:
             r"field 'threshold' must be a number >= 0, got -0.1",
         ),
         (
+            "manifest.json",
+            ExportManifest,
+            lambda d: d.update(threshold=float("nan")),
+            r"field 'threshold' must be a finite number, got nan$",
+        ),
+        (
             "worker.json",
             WorkerFile,
             lambda d: d.update(schema_version=2),

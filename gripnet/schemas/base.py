@@ -205,6 +205,11 @@ _EXPECTED = {
 }
 
 
+# The error kinds of the members of a number union (``int | float``).
+_FLOAT_KINDS = {"float_type", "float_parsing", "finite_number"}
+_NUMBER_KINDS = {"int_type", "int_parsing", "int_from_float", *_FLOAT_KINDS}
+
+
 def _expected(err: Any) -> str:
     kind, ctx = err["type"], err.get("ctx") or {}
     if kind == "value_error":
@@ -233,8 +238,9 @@ def describe(exc: ValidationError, skip: int = 0) -> str:
     if kind == "extra_forbidden":
         return f"unknown field {loc!r} (not part of this file's schema)"
     kinds = {e["type"] for e in same}
-    if kinds == {"int_type", "float_type"}:
-        text = "must be a number"
+    if len(same) > 1 and kinds <= _NUMBER_KINDS and kinds & _FLOAT_KINDS:
+        # a whole number or any number (``Num``): one message, not one per member
+        text = "must be a finite number" if "finite_number" in kinds else "must be a number"
     else:
         texts: list[str] = []
         for e in same:
