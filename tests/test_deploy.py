@@ -958,6 +958,43 @@ def test_control_and_simulate_run_the_onnx_file(synthetic_export, tmp_path):
     assert json.loads(out.read_text())["summary"]["format"] == "onnx"
 
 
+def test_onnx_runtime_s_gpu_build_counts_as_onnx_runtime(monkeypatch):
+    """onnxruntime-gpu imports as onnxruntime and reads the same files: not 'not installed'."""
+    import importlib.metadata as md
+
+    from gripnet.deploy.manifest import library_versions, version_problems
+
+    real = md.version
+
+    def version(dist):
+        if dist == "onnxruntime":
+            raise md.PackageNotFoundError(dist)
+        return "1.99.1" if dist == "onnxruntime-gpu" else real(dist)
+
+    monkeypatch.setattr(md, "version", version)
+    assert library_versions()["onnxruntime"] == "1.99.1"
+    assert version_problems("onnx", {"onnxruntime": "1.20.0"}) == []
+
+
+def test_an_onnx_or_npz_controller_never_imports_torch_or_scikit_learn(synthetic_export, tmp_path):
+    """Loading and running those formats needs neither (importing them took seconds at start)."""
+    exp, ds = synthetic_export
+    rec = sorted(p for p in ds.iterdir() if (p / "meta.json").is_file())[0]
+    code = (
+        "import sys\n"
+        "from gripnet.cli import main\n"
+        "for fmt in ('npz', 'onnx'):\n"
+        f"    assert main(['-q', 'control', '--model', {str(exp.folder)!r}, '--speed', 'max',"
+        f" '--sink', {str(tmp_path / 'd.jsonl')!r}, '--source', 'replay:' + {str(rec)!r},"
+        " '--format', fmt]) == 0\n"
+        "print(sorted(m for m in ('torch', 'sklearn', 'lightning') if m in sys.modules))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stderr
+
+
 # estimator variants the exports above do not cover: name -> (params, k, stride)
 ONNX_VARIANTS = {
     "svm": ({"normalization": "per_frame"}, 1, 1),

@@ -123,13 +123,13 @@ def _run(args: argparse.Namespace) -> int:
     for source in args.source:
         if not source.startswith("replay:"):
             raise GripnetError(f"--source {source!r}: expected replay:PATH")
-    limit_threads(args.threads)
     model = load_classifier(
         args.model,
         format=args.format,
         allow_unqualified=args.allow_unqualified,
         threads=args.threads,
     )
+    limit_threads(args.threads)
     cfg = controller_config(
         model.manifest,
         period_s=args.period,

@@ -69,13 +69,13 @@ def _node(args: argparse.Namespace) -> int:
     from gripnet.deploy import load_classifier
     from gripnet.ros.node import run_node
 
-    limit_threads(args.threads)
     model = load_classifier(
         args.model,
         format=args.format,
         allow_unqualified=args.allow_unqualified,
         threads=args.threads,
     )
+    limit_threads(args.threads)
     run_node(
         model,
         input_topic=args.input,

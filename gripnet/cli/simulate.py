@@ -81,13 +81,13 @@ def _run(args: argparse.Namespace) -> int:
     from gripnet.pipelines.simulate import OUTCOMES, simulate
     from gripnet.schemas.simulate import SimulationFile
 
-    limit_threads(args.threads)
     model = load_classifier(
         args.model,
         format=args.format,
         allow_unqualified=args.allow_unqualified,
         threads=args.threads,
     )
+    limit_threads(args.threads)
     res = simulate(
         model,
         args.n,

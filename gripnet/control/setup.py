@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -25,14 +26,16 @@ def limit_threads(n: int = 1) -> None:
 
     A decision is one window at batch 1: more threads cannot speed it up, and on a shared
     machine contended threads stall it (measured here: p99 decision latency 67 ms with
-    torch's default threads beside another busy process, 0.65 ms with one).
+    torch's default threads beside another busy process, 0.65 ms with one). Call it after
+    loading the model: torch is limited only where it is loaded (a TorchScript or
+    ``torch.export`` model), so an ONNX or npz controller never imports it (seconds at start).
     """
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=int(n))
-    import torch
-
-    torch.set_num_threads(int(n))
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(int(n))
 
 
 def controller_config(

@@ -5,8 +5,9 @@ first, as ``[N, span, rows, cols]`` in the layout's units, and returns P(release
 picks every ``stride``-th frame itself and applies the mask and the normalisation itself, so a
 controller only keeps a short history of raw frames and never re-implements preprocessing.
 
-* :class:`ReleaseNet` wraps a bare gripnet net (:mod:`gripnet.models.nets`) for TorchScript
-  (``model.ts``) and ``torch.export`` (``model.pt2``).
+* :class:`~gripnet.deploy.release_net.ReleaseNet` wraps a bare gripnet net
+  (:mod:`gripnet.models.nets`) for TorchScript (``model.ts``) and ``torch.export``
+  (``model.pt2``); it has its own module, so that this one never imports torch.
 * :class:`SklearnReleaseModel` is what ``model.joblib`` and ``model.skops`` hold: the sensel
   gather, the fitted estimator and, for the RBF SVM, :class:`CompiledRBFSVC`.
 * ``model.npz`` (:func:`save_npz`, :func:`load_npz`) is the compiled RBF SVM as plain arrays,
@@ -24,39 +25,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import torch
-from torch import Tensor, nn
 
 
 def window_span(k: int, stride: int) -> int:
     """Frames from a window's oldest to its newest frame, inclusive."""
     return (int(k) - 1) * int(stride) + 1
-
-
-class ReleaseNet(nn.Module):
-    """``[N, span, rows, cols]`` raw frames (oldest first) -> P(release) ``[N]``.
-
-    The net keeps its own mask (masked cells never reach it) and BatchNorm statistics; this
-    wrapper adds the window's stride and the sigmoid.
-    """
-
-    def __init__(self, net: nn.Module, stride: int) -> None:
-        super().__init__()
-        self.net = net.eval()
-        shape: Any = net  # gripnet's nets carry k and in_shape as plain attributes
-        self.k = int(shape.k)
-        self.stride = int(stride)
-        self.span = window_span(self.k, self.stride)
-        self.rows = int(shape.in_shape[0])
-        self.cols = int(shape.in_shape[1])
-
-    def forward(self, frames: Tensor) -> Tensor:
-        if frames.dim() != 4 or frames.shape[1] != self.span:
-            raise ValueError("expected frames [N, span, rows, cols] with the model's span")
-        if frames.shape[2] != self.rows or frames.shape[3] != self.cols:
-            raise ValueError("the frame shape does not match the model's layout")
-        x = frames[:, 0 :: self.stride].to(torch.float32)
-        return torch.sigmoid(self.net(x))
 
 
 class CompiledRBFSVC:

@@ -41,7 +41,6 @@ from gripnet.configs import plain_config
 from gripnet.data.datasets import Samples, select_samples
 from gripnet.data.index import DatasetIndex
 from gripnet.deploy.artifacts import (
-    ReleaseNet,
     SklearnReleaseModel,
     compile_sklearn,
     save_npz,
@@ -59,6 +58,7 @@ from gripnet.deploy.manifest import (
 )
 from gripnet.deploy.onnx_graph import sklearn_onnx, torch_onnx
 from gripnet.deploy.publish import check_target, publish
+from gripnet.deploy.release_net import ReleaseNet
 from gripnet.errors import ExportError
 from gripnet.evaluation.events import upper_bound
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics

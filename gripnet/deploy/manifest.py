@@ -44,25 +44,38 @@ def library_versions() -> dict[str, str]:
     """Versions of what reads and writes model files (recorded at export, checked at load)."""
     from importlib.metadata import PackageNotFoundError, version
 
-    import numpy
-    import sklearn
-    import torch
-
     import gripnet
 
-    out = {
-        "gripnet": gripnet.__version__,
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "scikit-learn": sklearn.__version__,
-        "torch": torch.__version__.split("+")[0],
-    }
-    for lib in ("onnx", "onnxruntime", "skl2onnx", "skops"):
-        try:  # package metadata: importing onnxruntime just for its version costs 0.3 s
-            out[lib] = version(lib)
-        except PackageNotFoundError:
-            pass
+    out = {"gripnet": gripnet.__version__, "python": platform.python_version()}
+    # Package metadata, not imports: importing torch and scikit-learn for their versions made
+    # loading an ONNX or npz export (which needs neither) take seconds.
+    for lib, dists in _DISTRIBUTIONS.items():
+        for dist in dists:
+            try:
+                out[lib] = version(dist).split("+")[0]
+                break
+            except PackageNotFoundError:
+                continue
     return out
+
+
+# The installable distributions of each library: ONNX Runtime's GPU and other builds import
+# as ``onnxruntime`` too, and read the same files.
+_DISTRIBUTIONS = {
+    "numpy": ("numpy",),
+    "scikit-learn": ("scikit-learn",),
+    "torch": ("torch",),
+    "onnx": ("onnx",),
+    "onnxruntime": (
+        "onnxruntime",
+        "onnxruntime-gpu",
+        "onnxruntime-openvino",
+        "onnxruntime-directml",
+        "onnxruntime-silicon",
+    ),
+    "skl2onnx": ("skl2onnx",),
+    "skops": ("skops",),
+}
 
 
 def _major_minor(version: str) -> tuple[int, int]:

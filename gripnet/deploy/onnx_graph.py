@@ -8,7 +8,7 @@ Where every path of a model starts with pooled features of a few window frames (
 the lagged ones), the graph gathers only those frames of the input: copying raw frames is most
 of such a graph's cost.
 
-* torch nets: :func:`torch_onnx`, ``torch.onnx.export`` of :class:`~gripnet.deploy.artifacts.
+* torch nets: :func:`torch_onnx`, ``torch.onnx.export`` of :class:`~gripnet.deploy.release_net.
   ReleaseNet` with a dynamic batch axis.
 * scikit-learn models: :func:`sklearn_onnx` builds the graph step by step. Stock estimators
   that ``skl2onnx`` converts exactly (random forest, MLP, histogram gradient boosting) are
@@ -585,7 +585,7 @@ def _exportable(net: Any, x: Any) -> Any:
 
 
 def torch_onnx(net: Any, example: np.ndarray) -> bytes:
-    """``model.onnx`` of a :class:`~gripnet.deploy.artifacts.ReleaseNet` (dynamic batch)."""
+    """``model.onnx`` of a :class:`~gripnet.deploy.release_net.ReleaseNet` (dynamic batch)."""
     import torch
 
     x = torch.from_numpy(np.ascontiguousarray(example[:2], dtype=np.float32))
