@@ -10,7 +10,6 @@ from gripnet.data.datasets import (
     FrameDataset,
     Samples,
     WindowDataset,
-    causal_frame_indices,
     fold_samples,
     select_samples,
     to_numpy,
@@ -18,6 +17,7 @@ from gripnet.data.datasets import (
 from gripnet.data.index import DatasetIndex
 from gripnet.data.splits import make_split
 from gripnet.errors import DatasetError, SplitError
+from gripnet.rules.window import causal_frame_indices
 
 
 @pytest.fixture(scope="module")

@@ -1021,10 +1021,11 @@ ONNX_VARIANTS = {
 
 @pytest.mark.parametrize("variant", ONNX_VARIANTS)
 def test_onnx_graphs_match_every_estimator_variant(variant):
-    from gripnet.deploy.artifacts import SklearnReleaseModel, compile_sklearn, window_span
+    from gripnet.deploy.artifacts import SklearnReleaseModel, compile_sklearn
     from gripnet.deploy.onnx_graph import onnx_session, sklearn_onnx
     from gripnet.models.registry import build_model
     from gripnet.models.sklearn_models import sensel_features
+    from gripnet.rules.window import window_span
 
     mask = np.ones((6, 5), dtype=bool)
     mask[0, 0] = mask[5, 4] = False

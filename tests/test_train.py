@@ -143,8 +143,8 @@ def test_threshold_frames_can_add_the_users_other_recordings(labelled_index):
 def test_the_compare_sweep_guards_known_blocked_by_its_longest_window(compose_config):
     """Every model of experiment=compare shares one known_blocked split only when the guard
     covers the longest window; a shorter guard made the long-window models refuse the split."""
-    from gripnet.data.splits import window_span
     from gripnet.models.registry import model_spec
+    from gripnet.rules.window import window_span
     from gripnet.synth.generate import make_glove
 
     cfg = compose_config(["experiment=compare"], return_hydra_config=True)

@@ -32,6 +32,7 @@ from torch.utils.data import Dataset
 from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex
 from gripnet.data.splits import Split
 from gripnet.errors import DatasetError
+from gripnet.rules.window import window_span
 from gripnet.sensors import SensorLayout
 
 GROUP_NAMES = (*RECORDING_COLUMNS, "frame", "time_s")
@@ -195,11 +196,6 @@ class GroupColumns:
         return {n: self[n] for n in self.names}
 
 
-def causal_frame_indices(t: int, k: int, stride: int = 1) -> np.ndarray:
-    """Frame indices ``t-(k-1)*stride, ..., t`` of a causal window, clamped at frame 0."""
-    return np.maximum(int(t) - int(stride) * np.arange(int(k) - 1, -1, -1), 0)
-
-
 class _SampleDataset(Dataset):
     """Shared parts of the torch datasets: index, samples, labels, groups, masked grid."""
 
@@ -298,7 +294,7 @@ class WindowDataset(_SampleDataset):
     @property
     def span(self) -> int:
         """Frames from the window's first to its last frame, inclusive."""
-        return (self.k - 1) * self.stride + 1
+        return window_span(self.k, self.stride)
 
     def __getitem__(self, i: int) -> tuple[torch.Tensor, int, int]:
         i = self._check(int(i))

@@ -52,6 +52,7 @@ from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex, sha256_json
 from gripnet.data.manifest import DatasetFolder
 from gripnet.errors import SplitError
 from gripnet.recording import UNKNOWN
+from gripnet.rules.window import window_span
 from gripnet.schemas.split import SPLIT_FORMAT, SPLIT_VERSION, SplitFile, SplitKind
 
 FRAME_KINDS = ("known", "known_blocked")
@@ -351,11 +352,6 @@ def _check_int(name: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise SplitError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
-
-
-def window_span(k: int, stride: int = 1) -> int:
-    """Frames covered by a causal window of ``k`` frames ``stride`` apart: (k-1)*stride + 1."""
-    return (int(k) - 1) * int(stride) + 1
 
 
 def _parse_window(window: Any) -> tuple[int, int] | None:

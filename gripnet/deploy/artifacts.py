@@ -26,10 +26,7 @@ from typing import Any
 
 import numpy as np
 
-
-def window_span(k: int, stride: int) -> int:
-    """Frames from a window's oldest to its newest frame, inclusive."""
-    return (int(k) - 1) * int(stride) + 1
+from gripnet.rules.window import window_span
 
 
 class CompiledRBFSVC:

@@ -44,7 +44,6 @@ from gripnet.deploy.artifacts import (
     SklearnReleaseModel,
     compile_sklearn,
     save_npz,
-    window_span,
 )
 from gripnet.deploy.card import write_model_card
 from gripnet.deploy.manifest import (
@@ -64,6 +63,7 @@ from gripnet.evaluation.events import upper_bound
 from gripnet.evaluation.metrics import capped_threshold, classification_metrics
 from gripnet.models.classifier import GripClassifier, window_frames
 from gripnet.models.registry import model_spec
+from gripnet.rules.window import window_span
 from gripnet.schemas.export import ExportManifest
 from gripnet.schemas.metrics import AT_05, CAPPED, METRICS_FILE, MetricsFile
 from gripnet.schemas.synth import SYNTH_FILE, SynthFile

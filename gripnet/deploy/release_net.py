@@ -9,7 +9,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from gripnet.deploy.artifacts import window_span
+from gripnet.rules.window import window_span
 
 
 class ReleaseNet(nn.Module):

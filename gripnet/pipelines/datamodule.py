@@ -39,11 +39,11 @@ from gripnet.data.splits import (
     ensure_split,
     load_split,
     split_params,
-    window_span,
 )
 from gripnet.errors import DatasetError, SplitError
 from gripnet.progress import progress_bar
 from gripnet.recording import LABELS_FILE
+from gripnet.rules.window import window_span
 
 log = logging.getLogger(__name__)
 
