@@ -72,6 +72,8 @@ def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
         "Recommended minimum wait",
         "What to record next",
         "too early",
+        "whole handovers at grip locations it had not learnt from",
+        "handovers too early",
         "Synthetic",
         # the policy the version's manifest names, here the default
         "two checks in a row (checks every 0.25 s).",
@@ -242,8 +244,29 @@ def test_worker_page_escapes_every_user_text():
             "rule": evil,
             "qualified": False,
             "why": evil,
+            "handovers": [
+                {
+                    "where": "grip locations",
+                    "n": 4,
+                    "success": 3,
+                    "early": 1,
+                    "late": 0,
+                    "no_release": 0,
+                    "bound": "75.1 %",
+                    "worst": evil,
+                    "certify": 299,
+                }
+            ],
             "rows": [
-                {"what": evil, "right": "80.0 %", "too_early": "0.0 %", "n_test": 5, "weak": True}
+                {
+                    "what": evil,
+                    "handovers": 1,
+                    "early_handovers": 1,
+                    "right": "80.0 %",
+                    "too_early": "0.0 %",
+                    "n_test": 5,
+                    "weak": True,
+                }
             ],
         },
         wait={"median": "1.20", "n": 3, "recommended": "0.90"},
@@ -253,10 +276,61 @@ def test_worker_page_escapes_every_user_text():
         card=evil,
     )
     assert "<img src=x" not in text and "&lt;img src=x onerror=alert(1)&gt; &amp; co" in text
-    # title, heading, version, model, rule, why, the card's link and text, row, wait, advice
-    assert text.count("&amp; co") == 11
+    # title, heading, version, model, rule, why, the card's link and text, worst fold, row,
+    # wait, advice
+    assert text.count("&amp; co") == 12
     assert "<tr style='background:#fdecea'>" in text and "<p class='bad'>Why this model" in text
     assert "gripnet control --min-wait 0.90" in text and "Synthetic" not in text
+
+
+def test_the_page_judges_a_held_out_setting_by_its_handovers_not_its_frames():
+    """A fold with no early frame inside the labelled window, but whose whole-recording replay
+    let go too early, is weak and named in the advice; the pooled gate figures are stated."""
+    from gripnet.workers.report import _advice, _fold_rows, _handovers, _model_view
+
+    def fold(name, early_frames, early_handovers):
+        counts = {"success": 1 - early_handovers, "early": early_handovers, "late": 0}
+        return {
+            "name": f"user=ana/object=bolt/setting=vertical_grasp/location={name}",
+            "n_test": 500,
+            "capped": {"accuracy": 0.97, "early_release_rate": early_frames},
+            "events": {"n": 1, "counts": {**counts, "no_release": 0}},
+        }
+
+    metrics = {
+        "folds": [fold(0, 0.0, 1), fold(1, 0.002, 0)],
+        "aggregate": {
+            "events": {
+                "n": 2,
+                "counts": {"success": 1, "early": 1, "late": 0, "no_release": 0},
+                "early_upper95": 0.9747,
+                "worst_fold": {"name": "user=ana/object=bolt/location=0", "n": 1, "early": 1},
+                "trials_to_certify": 299,
+            }
+        },
+    }
+    rows = _fold_rows(metrics, "location")
+    summary = {"version": "v1", "model": "svm", "threshold": 0.8, "qualified": False}
+    view = _model_view(
+        {**summary, "why": "over the cap", "cap": 0.01},
+        rows,
+        None,
+        [_handovers(metrics, "location")],
+    )
+    assert [r["weak"] for r in view["rows"]] == [True, False]
+    assert view["rows"][0]["early_handovers"] == 1 and view["rows"][0]["too_early"] == "0.0 %"
+    h = view["handovers"][0]
+    assert (h["n"], h["early"], h["bound"], h["certify"]) == (2, 1, "97.5 %", 299)
+    assert h["worst"] == "1 of 1 in object=bolt, location=0"
+    advice = _advice([], {**summary, "cap": 0.01}, rows)
+    assert len(advice) == 1 and "location=0" in advice[0]
+    assert "1 of 1 handover(s) let go too early" in advice[0]
+    # a run from before the event-level gate: judged by its frames, no handover sentence
+    old = {"folds": [{k: v for k, v in f.items() if k != "events"} for f in metrics["folds"]]}
+    old_view = _model_view({**summary, "why": "", "cap": 0.001}, _fold_rows(old, "location"))
+    assert _handovers(old, "location") is None
+    assert [r["handovers"] for r in old_view["rows"]] == ["n/a", "n/a"]
+    assert [r["weak"] for r in old_view["rows"]] == [False, True]
 
 
 def test_readiness_leaves_out_demonstrations_whose_setting_is_unknown():

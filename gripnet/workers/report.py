@@ -1,8 +1,9 @@
 """``gripnet worker report``: one HTML page a site engineer can read, with PNG figures.
 
 What it says, in plain words: which model the robot uses and how sure it must be before it
-lets go; how often it was right and how often it would have let go too early on grip
-locations and gestures it had not seen; the worker's waiting time after first contact and
+lets go; on grip locations and gestures it had not seen, how many whole handovers it would
+have let go too early, on time, late or never (the safety gate's figures), and per held-out
+setting how often it was right frame by frame; the worker's waiting time after first contact and
 the minimum wait recommended for the controller; each demonstration's pressure trace with its
 labels and command; and what to record next.
 """
@@ -82,16 +83,23 @@ def _traces(worker: Worker, index: DatasetIndex, out: Path) -> str:
     return path.name
 
 
-def _fold_rows(run_dir: Path, split: str) -> list[dict[str, Any]]:
-    m = MetricsFile.read(run_dir / METRICS_FILE, WorkerError).dump()
+def _where(fold_name: str) -> str:
+    """``"object=bolt, setting=vertical grasp"`` for a fold name (the worker is implied)."""
+    parts = str(fold_name).split("/")
+    return ", ".join(p for p in parts if not p.startswith("user=")).replace("_", " ")
+
+
+def _fold_rows(metrics: Mapping[str, Any], split: str) -> list[dict[str, Any]]:
+    """Per test fold: its handovers and how many were let go too early, then frame figures."""
     rows = []
-    for f in m["folds"]:
+    for f in metrics["folds"]:
         c = f[CAPPED]
-        name = f["name"].split("/")
-        where = ", ".join(p for p in name if not p.startswith("user="))
+        ev = f.get("events") or {}
         rows.append(
             {
-                "what": where.replace("_", " "),
+                "what": _where(f["name"]),
+                "handovers": ev.get("n"),
+                "early_handovers": (ev.get("counts") or {}).get("early"),
                 "accuracy": c.get("accuracy"),
                 "early_release": c.get("early_release_rate"),
                 "n_test": f["n_test"],
@@ -99,6 +107,29 @@ def _fold_rows(run_dir: Path, split: str) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def _handovers(metrics: Mapping[str, Any], split: str) -> dict[str, Any] | None:
+    """The run's pooled per-handover outcomes (the gate's figures) in words, or None."""
+    ev = (metrics.get("aggregate") or {}).get("events") or {}
+    if not ev.get("n"):
+        return None  # a run from before the event-level gate
+    counts, worst = ev["counts"], ev.get("worst_fold") or {}
+    where = "grip locations" if split == "location" else "gestures"
+    bound = ev.get("early_upper95")
+    return {
+        "where": where,
+        "n": int(ev["n"]),
+        "success": int(counts["success"]),
+        "early": int(counts["early"]),
+        "late": int(counts["late"]),
+        "no_release": int(counts["no_release"]),
+        "bound": "n/a" if bound is None else _pct(bound),
+        "worst": f"{worst['early']} of {worst['n']} in {_where(worst['name'])}"
+        if worst.get("n")
+        else "n/a",
+        "certify": ev.get("trials_to_certify"),
+    }
 
 
 def _pct(v: float | None) -> str:
@@ -132,14 +163,16 @@ def write_report(worker: Worker) -> Path:
         profile, out / "waiting_time.png", title=f"{worker.name}: waiting time after first contact"
     )
     traces = _traces(worker, index, out)
-    rows = _chosen_rows(summary) if summary is not None else []
+    runs = _chosen_runs(summary) if summary is not None else []
+    rows = [r for split, m in runs for r in _fold_rows(m, split)]
+    handovers = [h for split, m in runs if (h := _handovers(m, split)) is not None]
     policy = None if summary is None else _policy(worker, summary["version"])
     page = render(
         name=worker.name,
         n_demonstrations=len(index),
         written=f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M}",
         synthetic=any(p.true_command_s is not None for p in profile),
-        model=_model_view(summary, rows, policy),
+        model=_model_view(summary, rows, policy, handovers),
         card=None if summary is None else _copy_card(worker, summary["version"], out),
         wait=_wait_view(waits),
         waiting_png="waiting_time.png",
@@ -150,17 +183,23 @@ def write_report(worker: Worker) -> Path:
 
 
 def _weak(row: dict[str, Any], cap: float) -> bool:
-    return bool((row["accuracy"] or 0) < WEAK_ACCURACY or (row["early_release"] or 0) > cap)
+    """A held-out setting where a handover was let go too early, or frames were often wrong
+    (runs from before the event-level gate: the frame early-release rate over the cap)."""
+    if (row["accuracy"] or 0) < WEAK_ACCURACY:
+        return True
+    if row.get("early_handovers") is not None:
+        return bool(row["early_handovers"] > 0)
+    return bool((row["early_release"] or 0) > cap)
 
 
-def _chosen_rows(summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """The fold rows of the chosen model's validation runs."""
-    rows = []
+def _chosen_runs(summary: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """``(split, metrics)`` of the chosen model's validation runs."""
+    runs = []
     for key, run in summary["runs"].items():
         model, split = key.split("/")
         if model == summary["model"]:
-            rows += _fold_rows(Path(run), split)
-    return rows
+            runs.append((split, MetricsFile.read(Path(run) / METRICS_FILE, WorkerError).dump()))
+    return runs
 
 
 def _policy(worker: Worker, version: str) -> dict[str, Any]:
@@ -187,6 +226,7 @@ def _model_view(
     summary: dict[str, Any] | None,
     rows: Sequence[dict[str, Any]],
     policy: Mapping[str, Any] | None = None,
+    handovers: Sequence[Mapping[str, Any]] = (),
 ) -> dict[str, Any] | None:
     if summary is None:
         return None
@@ -200,9 +240,14 @@ def _model_view(
         else f"at least {100 * thr:.0f} % sure",
         "qualified": bool(summary["qualified"]),
         "why": summary["why"],
+        "handovers": list(handovers),
         "rows": [
             {
                 "what": r["what"],
+                "handovers": "n/a" if r.get("handovers") is None else r["handovers"],
+                "early_handovers": "n/a"
+                if r.get("early_handovers") is None
+                else r["early_handovers"],
                 "right": _pct(r["accuracy"]),
                 "too_early": _pct(r["early_release"]),
                 "n_test": r["n_test"],
@@ -228,9 +273,15 @@ def _advice(
     if summary is not None:
         for r in rows:
             if _weak(r, summary["cap"]):
+                early = (
+                    f"{r['early_handovers']} of {r['handovers']} handover(s) let go too early, "
+                    if r.get("early_handovers") is not None
+                    else ""
+                )
                 out.append(
                     f"another demonstration with {r['what']}: the model is weak there "
-                    f"({_pct(r['accuracy'])} right, {_pct(r['early_release'])} too early)"
+                    f"({early}{_pct(r['accuracy'])} of moments right, "
+                    f"{_pct(r['early_release'])} of loose-grip moments too early)"
                 )
     return out
 
