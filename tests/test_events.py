@@ -21,6 +21,7 @@ from gripnet.evaluation.intervals import clopper_pearson
 from gripnet.evaluation.timing import TimingConfig, replay_release
 from gripnet.recording import LABELS_FILE
 from gripnet.replays import handover_of
+from gripnet.report.collect import ReportError
 from gripnet.report.tables import comparison_row
 from gripnet.report.winner import choose_winner
 from gripnet.rules.policy import PolicyConfig
@@ -107,6 +108,27 @@ def test_frame_mean_under_the_cap_but_early_handovers_fail_the_gate(tmp_path):
     why = ev["candidates"][0]["why"]
     assert "1/4 handovers early" in why and "worst fold 100.0 %" in why
     assert ev["candidates"][0]["events"]["trials_to_certify"] == 299
+
+
+@pytest.mark.parametrize("split", ["known", "known_blocked"])
+def test_the_event_rule_never_judges_a_frame_level_split(tmp_path, split):
+    """A known_blocked fold replays whole recordings whose other blocks trained the model: its
+    per-handover outcomes are not held out, so the gate refuses to pick a winner on them."""
+    folds = [{"user": "u1", "at_0.5": (0.9, 0.0, 0.1), "capped": (0.9, 0.0, 0.1), "threshold": 0.6}]
+    make_run(
+        tmp_path / f"0_svm_{split}",
+        split=split,
+        split_hash="f" * 16,
+        folds=folds,
+        events=["success"],
+    )
+    from gripnet.report.collect import collect
+
+    row = comparison_row(collect(tmp_path).runs[0])
+    with pytest.raises(ReportError, match="--split location or gesture"):
+        choose_winner([row], rule="events", split=split, cap=0.01, synthetic=True)
+    # the frame rules may still rank frame-level runs
+    assert choose_winner([row], rule="capped", split=split, cap=0.01, synthetic=True)["winner"]
 
 
 def _replay_early(t, p, ready, thr, k, min_wait=0.0, contact=None):

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from gripnet.data.splits import FRAME_KINDS
 from gripnet.evaluation.events import event_outcome, event_summary, trials_to_certify
 from gripnet.report.collect import Run, number, split_sort_key, write_text_atomic
 from gripnet.schemas.metrics import AT_05, CAPPED, OPERATING_POINTS
@@ -380,6 +381,12 @@ def format_comparison(rows: Sequence[ComparisonRow]) -> str:
         + (
             f"; certifying the cap needs {', '.join(map(str, certify))} handovers with none early"
             if certify
+            else ""
+        )
+        + (
+            "; known/known_blocked handovers replay recordings whose other frames trained the "
+            "model: not held out, never a gate"
+            if any(r.split in FRAME_KINDS for r in rows)
             else ""
         )
     )
