@@ -131,6 +131,16 @@ def test_the_event_rule_never_judges_a_frame_level_split(tmp_path, split):
     assert choose_winner([row], rule="capped", split=split, cap=0.01, synthetic=True)["winner"]
 
 
+def test_an_export_of_a_frame_level_run_never_qualifies():
+    from gripnet.deploy.manifest import judge_run
+
+    events = event_summary(_rows([["success"] * 300]), cap=0.01)
+    assert judge_run({"events": events}, 0.01, "location")[0]
+    for split in ("known", "known_blocked"):
+        ok, why = judge_run({"events": events}, 0.01, split)
+        assert not ok and "trained on" in why and split in why
+
+
 def _replay_early(t, p, ready, thr, k, min_wait=0.0, contact=None):
     pol = PolicyConfig(threshold=thr, k_consecutive=k, min_wait_s=min_wait, period_s=0.25)
     r = replay_release(t, p, release_s=ready, contact_s=contact, policy=pol, timing=TimingConfig())

@@ -131,6 +131,13 @@ def judge_run(aggregate: Any, cap: Any, split: Any = None, gate: Any = "rate") -
     rate's upper 95 % bound (``bound``) within the cap. Runs from before per-handover grading
     are judged by their ``aggregate.capped.early_release_rate`` (a mean of frame rates).
     """
+    from gripnet.data.splits import FRAME_KINDS
+
+    if split in FRAME_KINDS:
+        return False, (
+            f"a {split} run cannot qualify: its per-handover replays run through frames the "
+            "model trained on (export a run of an unseen split: location or gesture)"
+        )
     where = f"unseen {split}" if split else "its test folds"
     events = aggregate.get("events") if isinstance(aggregate, Mapping) else None
     if isinstance(events, Mapping) and isinstance(cap, int | float) and not isinstance(cap, bool):
