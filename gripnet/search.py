@@ -14,7 +14,9 @@ implementation, under the run's ``eval.gate``). The score of a run:
   ``gate=bound``); always worse than any passing trial, and among failing trials the one
   closer to the cap scores higher, which steers the sampler towards safe settings instead of
   leaving it nothing to learn from;
-* nothing graded (no test handover), or a passing run without an accuracy: -2, the worst.
+* nothing graded (no test handover), a passing run without an accuracy, or a run of a
+  frame-level split (``known``, ``known_blocked``: its replays run through frames the model
+  trained on, so they are no evidence for the gate): -2, the worst.
 
 So a search's best trial passes the gate whenever any of its trials does, and a best value
 below 0 says that none did: no trial may be read as a candidate then.
@@ -27,6 +29,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from gripnet.data.splits import FRAME_KINDS
 from gripnet.evaluation.events import passes_gate, upper_bound
 from gripnet.schemas.metrics import AT_05, CAPPED
 
@@ -72,6 +75,12 @@ def search_objective(metrics: Mapping[str, Any], accuracy: str = CAPPED) -> Sear
             f"metrics lack {e} (aggregate.events and max_early_release): not a gripnet-train "
             "evaluate run, or one written before the event-level gate"
         ) from None
+    split = metrics.get("split")
+    if split in FRAME_KINDS:
+        # Its replays run through frames the model trained on: no evidence for the gate.
+        return SearchScore(
+            WORST, False, f"a {split} run's handovers are not held out: search an unseen split"
+        )
     gate = str(metrics.get("gate", "rate"))
     ok, why = passes_gate(events, cap, gate)
     if ok:

@@ -69,6 +69,14 @@ def test_nothing_graded_or_no_accuracy_is_the_worst_score():
     assert search_objective(m).value == WORST
 
 
+@pytest.mark.parametrize("split", ["known", "known_blocked"])
+def test_a_frame_level_run_never_passes_the_search_gate(split):
+    m = _metrics(["success"] * 20, cap=0.05)
+    assert search_objective({**m, "split": "location"}).passed
+    s = search_objective({**m, "split": split})
+    assert not s.passed and s.value == WORST and "not held out" in s.reason
+
+
 def test_bad_input_is_named():
     with pytest.raises(ValueError, match="search.accuracy"):
         search_objective(_metrics(["success"], cap=0.05), "f1")
