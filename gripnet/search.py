@@ -29,8 +29,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from gripnet.data.splits import FRAME_KINDS
-from gripnet.evaluation.events import passes_gate, upper_bound
+from gripnet.evaluation.events import not_held_out, passes_gate, upper_bound
 from gripnet.schemas.metrics import AT_05, CAPPED
 
 ACCURACIES = (CAPPED, AT_05)
@@ -75,12 +74,9 @@ def search_objective(metrics: Mapping[str, Any], accuracy: str = CAPPED) -> Sear
             f"metrics lack {e} (aggregate.events and max_early_release): not a gripnet-train "
             "evaluate run, or one written before the event-level gate"
         ) from None
-    split = metrics.get("split")
-    if split in FRAME_KINDS:
-        # Its replays run through frames the model trained on: no evidence for the gate.
-        return SearchScore(
-            WORST, False, f"a {split} run's handovers are not held out: search an unseen split"
-        )
+    reason = not_held_out(metrics.get("split"))
+    if reason is not None:  # its replays are no evidence for the gate
+        return SearchScore(WORST, False, reason)
     gate = str(metrics.get("gate", "rate"))
     ok, why = passes_gate(events, cap, gate)
     if ok:

@@ -131,11 +131,13 @@ def test_the_event_rule_never_judges_a_frame_level_split(tmp_path, split):
     assert choose_winner([row], rule="capped", split=split, cap=0.01, synthetic=True)["winner"]
 
 
-def test_an_export_of_a_frame_level_run_never_qualifies():
+def test_a_frame_level_run_never_passes_the_gate_nor_qualifies_an_export():
     from gripnet.deploy.manifest import judge_run
 
     events = event_summary(_rows([["success"] * 300]), cap=0.01)
     assert judge_run({"events": events}, 0.01, "location")[0]
+    assert passes_gate(events, 0.01, split="location")[0]
+    assert not passes_gate(events, 0.01, split="known_blocked")[0]
     for split in ("known", "known_blocked"):
         ok, why = judge_run({"events": events}, 0.01, split)
         assert not ok and "trained on" in why and split in why

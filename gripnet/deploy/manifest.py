@@ -131,18 +131,14 @@ def judge_run(aggregate: Any, cap: Any, split: Any = None, gate: Any = "rate") -
     rate's upper 95 % bound (``bound``) within the cap. Runs from before per-handover grading
     are judged by their ``aggregate.capped.early_release_rate`` (a mean of frame rates).
     """
-    from gripnet.data.splits import FRAME_KINDS
+    from gripnet.evaluation.events import not_held_out, passes_gate
 
-    if split in FRAME_KINDS:
-        return False, (
-            f"a {split} run cannot qualify: its per-handover replays run through frames the "
-            "model trained on (export a run of an unseen split: location or gesture)"
-        )
+    reason = not_held_out(split)
+    if reason is not None:
+        return False, reason
     where = f"unseen {split}" if split else "its test folds"
     events = aggregate.get("events") if isinstance(aggregate, Mapping) else None
     if isinstance(events, Mapping) and isinstance(cap, int | float) and not isinstance(cap, bool):
-        from gripnet.evaluation.events import passes_gate
-
         ok, why = passes_gate(events, float(cap), str(gate or "rate"))
         return ok, f"{why} on {where}"
     capped = aggregate.get(CAPPED) if isinstance(aggregate, Mapping) else None

@@ -160,15 +160,37 @@ def not_yet_useful(label: str, success: float, no_release: float, late: float) -
     )
 
 
-def passes_gate(summary: Mapping[str, Any], cap: float, gate: str = "rate") -> tuple[bool, str]:
+def not_held_out(split: Any) -> str | None:
+    """Why the handovers of a ``split`` run cannot stand for the gate, or None where they can.
+
+    A frame-level fold (``known``, ``known_blocked``) holds out blocks of a recording, and the
+    whole-recording replay of that recording runs through the blocks the model trained on.
+    """
+    from gripnet.data.splits import FRAME_KINDS
+
+    if split in FRAME_KINDS:
+        return (
+            f"a {split} run's handovers are not held out (their replays run through frames the "
+            "model trained on): judge on an unseen split, location or gesture"
+        )
+    return None
+
+
+def passes_gate(
+    summary: Mapping[str, Any], cap: float, gate: str = "rate", *, split: Any = None
+) -> tuple[bool, str]:
     """Whether an event summary meets the cap, and why (in words), under ``gate``.
 
     ``rate``: the pooled early-release rate is within the cap; ``bound``: its one-sided 95 %
     upper bound is (which needs :func:`trials_to_certify` handovers with none early). The
-    reason names the worst fold where the summary has one.
+    reason names the worst fold where the summary has one. A run of a frame-level ``split``
+    never passes (:func:`not_held_out`).
     """
     if gate not in GATES:
         raise ValueError(f"eval.gate must be one of {', '.join(GATES)}, got {gate!r}")
+    reason = not_held_out(split)
+    if reason is not None:
+        return False, reason
     n = int(summary.get("n") or 0)
     if n == 0:
         return (

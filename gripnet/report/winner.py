@@ -25,8 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gripnet.data.splits import FRAME_KINDS
-from gripnet.evaluation.events import GATES, not_yet_useful, passes_gate
+from gripnet.evaluation.events import GATES, not_held_out, not_yet_useful, passes_gate
 from gripnet.report.collect import ReportError, Run
 from gripnet.report.tables import ComparisonRow, pct
 from gripnet.schemas.metrics import AT_05, CAPPED
@@ -155,13 +154,11 @@ def choose_winner(
         raise ReportError(f"unknown rule {rule!r}; expected one of {', '.join(RULES)}")
     if gate not in GATES:
         raise ReportError(f"unknown gate {gate!r}; expected one of {', '.join(GATES)}")
-    if rule == "events" and split in FRAME_KINDS:
-        # A frame-level fold holds out blocks of a recording; the replay of that recording runs
-        # through the blocks the model trained on, so its outcome is not a held-out judgement.
+    held_out = not_held_out(split)
+    if rule == "events" and held_out is not None:
         raise ReportError(
-            f"the {rule!r} rule judges per-handover replays, and a {split!r} split replays whole "
-            "test recordings whose other frames trained the model: judge on an unseen split "
-            "(--split location or gesture), or pass --rule capped or at_0.5 for frame figures"
+            f"the {rule!r} rule cannot rank this split: {held_out}; pass --split location or "
+            "gesture, or --rule capped or at_0.5 for frame figures"
         )
     r = RULES[rule]
     cands = [row for row in rows if row.split == split]

@@ -124,7 +124,7 @@ def _score(metrics: dict[str, Any], cap: float) -> dict[str, Any]:
 
     agg = metrics["aggregate"]
     ev = agg.get("events") or {}
-    ok, why = passes_gate(ev, cap, str(metrics.get("gate", "rate")))
+    ok, why = passes_gate(ev, cap, str(metrics.get("gate", "rate")), split=metrics.get("split"))
     rates = ev.get("rates") or {}
 
     def num(v: Any, default: float) -> float:
