@@ -73,6 +73,7 @@ def test_worker_end_to_end(demos, tmp_path, capsys, monkeypatch):
         "What to record next",
         "too early",
         "whole handovers at grip locations it had not learnt from",
+        "whole handovers with gestures it had not learnt from",
         "handovers too early",
         "Synthetic",
         # the policy the version's manifest names, here the default
@@ -322,6 +323,8 @@ def test_the_page_judges_a_held_out_setting_by_its_handovers_not_its_frames():
     h = view["handovers"][0]
     assert (h["n"], h["early"], h["bound"], h["certify"]) == (2, 1, "97.5 %", 299)
     assert h["worst"] == "1 of 1 in object=bolt, location=0"
+    calm = {**metrics["aggregate"]["events"], "worst_fold": {"name": "x", "n": 1, "early": 0}}
+    assert _handovers({"aggregate": {"events": calm}}, "gesture")["worst"] is None
     advice = _advice([], {**summary, "cap": 0.01}, rows)
     assert len(advice) == 1 and "location=0" in advice[0]
     assert "1 of 1 handover(s) let go too early" in advice[0]

@@ -115,7 +115,7 @@ def _handovers(metrics: Mapping[str, Any], split: str) -> dict[str, Any] | None:
     if not ev.get("n"):
         return None  # a run from before the event-level gate
     counts, worst = ev["counts"], ev.get("worst_fold") or {}
-    where = "grip locations" if split == "location" else "gestures"
+    where = "at grip locations" if split == "location" else "with gestures"
     bound = ev.get("early_upper95")
     return {
         "where": where,
@@ -125,9 +125,10 @@ def _handovers(metrics: Mapping[str, Any], split: str) -> dict[str, Any] | None:
         "late": int(counts["late"]),
         "no_release": int(counts["no_release"]),
         "bound": "n/a" if bound is None else _pct(bound),
+        # the held-out setting with the most handovers let go too early, where there is one
         "worst": f"{worst['early']} of {worst['n']} in {_where(worst['name'])}"
-        if worst.get("n")
-        else "n/a",
+        if worst.get("early")
+        else None,
         "certify": ev.get("trials_to_certify"),
     }
 
