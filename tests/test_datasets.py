@@ -17,7 +17,7 @@ from gripnet.data.datasets import (
 from gripnet.data.index import DatasetIndex
 from gripnet.data.splits import make_split
 from gripnet.errors import DatasetError, SplitError
-from gripnet.rules.window import causal_frame_indices
+from gripnet.rules.window import window_rows
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +92,10 @@ def test_windows_are_causal(time_index):
             vals = x.numpy()[:, 1, 1]  # a real sensel; every cell holds the frame index
             assert x.shape == (k, 6, 5)
             assert vals.max() <= t and vals[-1] == t  # never a future frame, last is t
-            np.testing.assert_array_equal(vals, causal_frame_indices(t, k, stride))
+            # written out here, apart from gripnet.rules.window, so a wrong rule shows
+            expected = [max(t - stride * j, 0) for j in range(k - 1, -1, -1)]
+            np.testing.assert_array_equal(vals, expected)
+            np.testing.assert_array_equal(window_rows(np.array([t]), k, stride)[0], expected)
 
 
 def test_window_clamps_at_the_first_frame(tmp_path):

@@ -20,9 +20,10 @@ import numpy as np
 import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
 
-from gripnet.data.datasets import Samples, _check_positive_int, window_rows
+from gripnet.data.datasets import Samples, _check_positive_int
 from gripnet.data.index import DatasetIndex
 from gripnet.errors import DatasetError
+from gripnet.rules.window import window_rows
 
 
 class WindowBank(Dataset):

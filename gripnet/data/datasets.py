@@ -32,7 +32,7 @@ from torch.utils.data import Dataset
 from gripnet.data.index import RECORDING_COLUMNS, DatasetIndex
 from gripnet.data.splits import Split
 from gripnet.errors import DatasetError
-from gripnet.rules.window import window_span
+from gripnet.rules.window import window_offsets, window_span
 from gripnet.sensors import SensorLayout
 
 GROUP_NAMES = (*RECORDING_COLUMNS, "frame", "time_s")
@@ -289,7 +289,7 @@ class WindowDataset(_SampleDataset):
         self.k = _check_positive_int("window k", k)
         self.stride = _check_positive_int("window stride", stride)
         super().__init__(index, samples, time_subsample=time_subsample, transform=transform)
-        self._offsets = self.stride * np.arange(self.k - 1, -1, -1)
+        self._offsets = window_offsets(self.k, self.stride)
 
     @property
     def span(self) -> int:
@@ -308,15 +308,6 @@ class WindowDataset(_SampleDataset):
         else:
             frames = src.take(idx)
         return self._finish(frames, i)
-
-
-def window_rows(frames: np.ndarray, k: int, stride: int) -> np.ndarray:
-    """Frame numbers ``[N, k]`` of the causal windows ending at ``frames``, oldest first.
-
-    A window reaching before the recording repeats frame 0 (the clamp every reader uses).
-    """
-    offsets = stride * np.arange(k - 1, -1, -1)
-    return np.maximum(np.asarray(frames, dtype=np.int64)[:, None] - offsets[None, :], 0)
 
 
 def sample_labels(index: DatasetIndex, samples: Samples) -> np.ndarray:
@@ -355,7 +346,7 @@ def to_numpy(
     n = len(samples)
     X = np.empty((n, k * ns), dtype=np.float32)
     y = sample_labels(index, samples)
-    offsets = stride * np.arange(k - 1, -1, -1)
+    offsets = window_offsets(k, stride)
     for p, where in samples.by_recording():
         t = samples.frame[where]
         src = index.recordings[p].frames

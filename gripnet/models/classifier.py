@@ -16,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from gripnet.data.datasets import Samples, sample_labels, to_numpy, window_rows
+from gripnet.data.datasets import Samples, sample_labels, to_numpy
 from gripnet.data.index import DatasetIndex
 from gripnet.models.registry import ModelSpec, build_from_spec
+from gripnet.rules.window import window_rows
 from gripnet.sensors import SensorLayout
 
 # Windows are predicted in chunks of this many samples, so a k=10 window of a long recording

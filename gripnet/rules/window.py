@@ -15,6 +15,15 @@ def window_span(k: int, stride: int = 1) -> int:
     return (int(k) - 1) * int(stride) + 1
 
 
-def causal_frame_indices(t: int, k: int, stride: int = 1) -> np.ndarray:
-    """Frame indices ``t-(k-1)*stride, ..., t`` of a causal window, clamped at frame 0."""
-    return np.maximum(int(t) - int(stride) * np.arange(int(k) - 1, -1, -1), 0)
+def window_offsets(k: int, stride: int = 1) -> np.ndarray:
+    """How many frames before the decision frame each window frame lies, oldest first."""
+    return int(stride) * np.arange(int(k) - 1, -1, -1)
+
+
+def window_rows(frames: np.ndarray, k: int, stride: int) -> np.ndarray:
+    """Frame numbers ``[N, k]`` of the causal windows ending at ``frames``, oldest first.
+
+    A window reaching before the recording repeats frame 0 (the clamp every reader uses).
+    """
+    offsets = window_offsets(k, stride)
+    return np.maximum(np.asarray(frames, dtype=np.int64)[:, None] - offsets[None, :], 0)
