@@ -65,25 +65,61 @@ def _previous_window_frames(index: Any, rec: int, frames: np.ndarray, k: int, st
     return out
 
 
-def previous_code_path() -> None:
-    """Switch this process to the code path before the speed-ups.
+def _previous_bank_getitem(self: Any, which: Any) -> Any:
+    """``gripnet.data.bank.WindowBank.__getitem__`` before: torch's advanced indexing."""
+    import torch
+
+    i = torch.as_tensor(which, dtype=torch.int64).reshape(-1)
+    x = self.frames[self.windows[i]].to(torch.float32)
+    return x, self.labels[i], i
+
+
+def _previous_training_step(self: Any, batch: Any, batch_idx: int) -> Any:
+    """``GripLightningModule.training_step`` before: ``self.log`` on every step."""
+    loss, _, _, keep = self._loss(batch)
+    self.log(
+        "train_loss",
+        loss,
+        on_step=False,
+        on_epoch=True,
+        prog_bar=True,
+        batch_size=max(int(keep.sum()), 1),
+    )
+    return loss
+
+
+def previous_code_path(torch_fit: bool = True) -> None:
+    """Switch this process to the code path before the speed-ups (``torch_fit``: also the
+    Lightning training step, which imports Lightning: leave it False for scikit-learn jobs).
 
     * windows are built by converting the recording's whole frame block to float32 before
       gathering the decision frames (a replay uses one frame in 25 of it);
     * pooled-pressure models (``pressure_sum``, ``hgb``, ``minirocket``) are fitted and
       predict on whole raw windows, pooling each frame once per window it is in (21 times
-      for ``hgb``), instead of pooling each frame once.
+      for ``hgb``), instead of pooling each frame once;
+    * torch training batches are gathered from the window bank with advanced indexing
+      (``frames[windows[i]]``), and ``train_loss`` is logged through ``self.log`` on every
+      training step instead of being summed by the module and logged once per epoch.
     """
     import gripnet.models.classifier as classifier
+    from gripnet.data.bank import WindowBank
 
     classifier.window_frames = _previous_window_frames
     classifier.GripClassifier._pooling = lambda self: None  # type: ignore[method-assign]
+    WindowBank.__getitem__ = _previous_bank_getitem  # type: ignore[method-assign]
+    if torch_fit:
+        from gripnet.models.lightning_module import GripLightningModule
+
+        # Its on_train_epoch_end then logs nothing: the old step fills no epoch sum.
+        GripLightningModule.training_step = _previous_training_step  # type: ignore[method-assign]
 
 
 def _child(args: argparse.Namespace) -> int:
     """One job in this process (``--child previous|current``)."""
     if args.child == "previous":
-        previous_code_path()
+        from gripnet.models.registry import model_kind
+
+        previous_code_path(torch_fit=model_kind(args.model) == "torch")
     from gripnet.experiment import run_experiment
 
     folds = [int(f) for f in args.fold_list.split(",")]

@@ -36,6 +36,19 @@ def test_the_previous_window_path_builds_the_same_windows(bench, labelled_index)
         )
 
 
+def test_the_previous_bank_gather_gives_the_same_batches(bench, labelled_index):
+    import torch
+
+    from gripnet.data.bank import WindowBank
+    from gripnet.data.datasets import select_samples
+
+    s = select_samples(labelled_index, time_subsample=3)
+    bank = WindowBank(labelled_index, s, k=3, stride=2)
+    which = [len(s) - 1, 0, 4, 4, 9]
+    for old, new in zip(bench._previous_bank_getitem(bank, which), bank[which], strict=True):
+        assert old.dtype == new.dtype and torch.equal(old, new)
+
+
 def _run(folder: Path, *, p: float, seconds: float) -> Path:
     folder.mkdir(parents=True)
     (folder / "predictions.csv").write_text(
@@ -65,13 +78,16 @@ def test_runs_that_differ_only_in_wall_clock_fields_are_the_same(bench, tmp_path
 
 
 @pytest.mark.slow
-def test_one_job_through_both_code_paths_gives_the_same_files(bench, labelled_dataset, tmp_path):
+@pytest.mark.parametrize("model", ["pressure_sum", "cnn"])
+def test_one_job_through_both_code_paths_gives_the_same_files(
+    bench, labelled_dataset, tmp_path, model
+):
     rc = bench.main(
         [
             "--data",
             str(labelled_dataset),
             "--models",
-            "pressure_sum",
+            model,
             "--splits",
             "location",
             "--folds",
@@ -83,4 +99,4 @@ def test_one_job_through_both_code_paths_gives_the_same_files(bench, labelled_da
     )
     assert rc == 0
     for path in ("previous", "current"):
-        assert (tmp_path / "bench" / path / "pressure_sum_location" / "metrics.json").is_file()
+        assert (tmp_path / "bench" / path / f"{model}_location" / "metrics.json").is_file()

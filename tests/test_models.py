@@ -518,6 +518,34 @@ def test_fit_torch_trains_logs_and_restores_the_best_checkpoint(tmp_path):
     assert ((predict_torch(net, val) >= 0.5) == val.dataset.tensors[1].numpy()).mean() > 0.8
 
 
+def test_train_loss_is_each_epochs_mean_over_its_labelled_samples(monkeypatch):
+    from gripnet.models.lightning_module import GripLightningModule, fit_torch
+
+    seen: list[tuple[float, int]] = []
+    loss_of = GripLightningModule._loss
+
+    def recording(self, batch):
+        out = loss_of(self, batch)
+        if self.training:
+            seen.append((out[0].item(), int(out[3].sum())))
+        return out
+
+    monkeypatch.setattr(GripLightningModule, "_loss", recording)
+    x, y = _toy_frames(SMALL, n=60, k=1, seed=2)
+    y = y.copy()
+    y[::3] = -1  # hidden labels weigh nothing; a batch's weight is its labelled samples
+    train = DataLoader(TensorDataset(torch.from_numpy(x), torch.from_numpy(y)), batch_size=16)
+    _, info = fit_torch(
+        _net("cnn", SMALL), train, None, max_epochs=2, seed=0, enable_progress_bar=False
+    )
+    per_epoch = len(train)
+    assert len(seen) == 2 * per_epoch
+    for epoch, row in enumerate(info["history"]):
+        batches = seen[epoch * per_epoch : (epoch + 1) * per_epoch]
+        mean = sum(v * n for v, n in batches) / sum(n for _, n in batches)
+        assert row["train_loss"] == pytest.approx(mean, rel=1e-6)
+
+
 def test_fit_torch_is_deterministic_and_writes_nothing_without_log_dir(tmp_path, monkeypatch):
     from gripnet.models.lightning_module import fit_torch
 

@@ -134,17 +134,31 @@ class GripLightningModule(L.LightningModule):
         loss = (per_sample * keep).sum() / n.clamp(min=1)
         return loss, logits, y, keep
 
+    def on_train_epoch_start(self) -> None:
+        self._train_sum = torch.tensor(0.0)
+        self._train_n = 0
+
     def training_step(self, batch: Any, batch_idx: int) -> Tensor:
         loss, _, _, keep = self._loss(batch)
-        self.log(
-            "train_loss",
-            loss,
-            on_step=False,
-            on_epoch=True,
-            prog_bar=True,
-            batch_size=max(int(keep.sum()), 1),
-        )
+        # train_loss is only reported per epoch; ``self.log`` on every step costs about 2 ms
+        # of Lightning's bookkeeping here, a tenth of a small net's step. The epoch value is
+        # summed as ``on_epoch=True`` sums it (float32, in step order, weighted by each
+        # batch's labelled samples), so it is the same number.
+        n = max(int(keep.sum()), 1)
+        self._train_sum = self._train_sum + loss.detach() * n
+        self._train_n += n
         return loss
+
+    def epoch_train_loss(self) -> Tensor | None:
+        """This epoch's ``train_loss`` so far (None before its first step)."""
+        if not getattr(self, "_train_n", 0):
+            return None
+        return self._train_sum / torch.tensor(self._train_n)
+
+    def on_train_epoch_end(self) -> None:
+        loss = self.epoch_train_loss()
+        if loss is not None:
+            self.log("train_loss", loss, on_step=False, on_epoch=True, prog_bar=True)
 
     def validation_step(self, batch: Any, batch_idx: int) -> None:
         loss, logits, y, keep = self._loss(batch)
@@ -174,8 +188,13 @@ class _History(Callback):
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         row: dict[str, float] = {"epoch": float(trainer.current_epoch)}
+        # Callbacks run before the module's own on_train_epoch_end, which logs train_loss.
+        if isinstance(pl_module, GripLightningModule):
+            train_loss = pl_module.epoch_train_loss()
+            if train_loss is not None:
+                row["train_loss"] = float(train_loss)
         for key in ("train_loss", "val_loss", "val_acc"):
-            if key in trainer.callback_metrics:
+            if key not in row and key in trainer.callback_metrics:
                 row[key] = float(trainer.callback_metrics[key])
         self.rows.append(row)
 
