@@ -366,6 +366,16 @@ def test_window_bank_batches_equal_the_window_dataset(labelled_index, k, stride)
     assert bank.frames.shape[0] <= len(s) * k and bank.frames.dtype != torch.float64
 
 
+def test_an_empty_window_bank_gives_empty_batches(labelled_index):
+    from gripnet.data.bank import WindowBank
+
+    s = select_samples(labelled_index, time_subsample=3)
+    bank = WindowBank(labelled_index, s.subset(np.zeros(len(s), dtype=bool)), k=3, stride=2)
+    x, y, i = bank[[]]
+    assert len(bank) == 0 and x.shape == (0, 3, *labelled_index.layout.shape)
+    assert y.shape == i.shape == (0,)
+
+
 def test_window_bank_reads_no_future_frame_and_zeroes_masked_cells(time_index):
     from gripnet.data.bank import WindowBank
 

@@ -87,7 +87,7 @@ class WindowBank(Dataset):
         # which torch's advanced indexing does 7-10x slower (3-5 ms a batch of 64 x 10 frames
         # here, as much as a third of a temporal net's training step).
         rows = self.windows.index_select(0, i).reshape(-1)
-        x = self.frames.reshape(self.frames.shape[0], -1).index_select(0, rows)
+        x = self.frames.flatten(1).index_select(0, rows)  # flatten(1): an empty bank too
         x = x.reshape(i.numel(), self.k, *self.frames.shape[1:]).to(torch.float32)
         return x, self.labels.index_select(0, i), i
 
