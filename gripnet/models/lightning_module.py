@@ -113,6 +113,7 @@ class GripLightningModule(L.LightningModule):
         self.optimizer = optimizer
         self.save_hyperparameters(ignore=["net", "optimizer"])
         self.val_acc = BinaryAccuracy()
+        self._start_train_sum()
 
     def forward(self, x: Tensor) -> Tensor:
         return self.net(x)
@@ -134,9 +135,13 @@ class GripLightningModule(L.LightningModule):
         loss = (per_sample * keep).sum() / n.clamp(min=1)
         return loss, logits, y, keep
 
-    def on_train_epoch_start(self) -> None:
+    def _start_train_sum(self) -> None:
+        """Empty the sum behind this epoch's ``train_loss``."""
         self._train_sum = torch.tensor(0.0)
         self._train_n = 0
+
+    def on_train_epoch_start(self) -> None:
+        self._start_train_sum()
 
     def training_step(self, batch: Any, batch_idx: int) -> Tensor:
         loss, _, _, keep = self._loss(batch)
@@ -151,7 +156,7 @@ class GripLightningModule(L.LightningModule):
 
     def epoch_train_loss(self) -> Tensor | None:
         """This epoch's ``train_loss`` so far (None before its first step)."""
-        if not getattr(self, "_train_n", 0):
+        if not self._train_n:
             return None
         return self._train_sum / torch.tensor(self._train_n)
 
